@@ -67,7 +67,7 @@ from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
 import osqp as _osqp
 
 from .dynamics import COP, H, HD, HDD, COPD, NU, NX, XI, X, discretize
-from .mpc_problem import TickData
+from .mpc_problem import TickData, fold_fixed_slots, hull_samples
 
 INF = np.inf
 DYN = (XI, X, H)          # state components with a dynamics row (cop, hd: integrals of u)
@@ -87,10 +87,12 @@ class MpcSolution:
 
 
 class Layout:
-    """Column indices of the decision vector: per axis [psi_1..psi_N (5N), p_1..p_m]."""
+    """Column indices of the decision vector: per axis [psi_1..psi_N (5N), p_1..p_m].
+    K: the number of leading samples with DSP hull rows (:func:`hull_samples`)."""
 
-    def __init__(self, N: int, m: int):
+    def __init__(self, N: int, m: int, K: int | None = None):
         self.N, self.m = N, m
+        self.K = N if K is None else int(min(max(K, 1), N))
         self.per_axis = NX * N + m
         self.n = 2 * self.per_axis
 
@@ -201,7 +203,7 @@ class FixedRows:
             r += n
             return self.blocks[(ax, name)]
         self._off = np.array([[j for j in range(m) if j != i] for i in range(m)],
-                             dtype=int).reshape(m, m - 1)
+                             dtype=int).reshape(m, max(m - 1, 0))
         for ax in range(2):
             dyn = block("dyn", nd * N, ax).reshape(N, nd)
             add(dyn[:, ni], lay.S(ax, k1[:, None], nj[None, :]), name="Mn", ax=ax)
@@ -217,17 +219,22 @@ class FixedRows:
             rw = block("slot", m, ax)
             add(rw, lay.P(ax, np.arange(m)), 1.0)
             add(rw[:, None], lay.P(ax, self._off), name="slot", ax=ax)
-            rw = block("reach15", m, ax)
-            add(rw, lay.P(ax, np.arange(m)), 1.0)
-            add(rw[:, None], lay.S(ax, k1[None, :], X), name="reach15", ax=ax)
+            # eq. (15) as one row per sample, p_s - x_k, with s the slot touching down
+            # at sample k (indicator coefficients): short rows, so the KKT system
+            # keeps its band (one dense row per slot over all x_k was measured to cost
+            # 40 % more refactorisation time).
+            rw = block("reach15", N, ax)
+            add(rw, lay.S(ax, k1, X), -1.0)
+            add(rw[:, None], lay.P(ax, np.arange(m))[None, :], name="reach15", ax=ax)
             for name, comp in (("hd", HD), ("h", H)):
                 rw = block(name, N, ax)
                 add(rw, lay.S(ax, k1, comp), 1.0)
-        # DSP hull edges, coupling the axes: n . cop_k - hull_w_k . p.
-        self.blocks["hull"] = hull = np.arange(r, r + N)
-        r += N
+        # DSP hull edges, coupling the axes: n . cop_k - hull_w_k . p, samples 1..K.
+        K = lay.K
+        self.blocks["hull"] = hull = np.arange(r, r + K)
+        r += K
         for ax in range(2):
-            add(hull, lay.S(ax, k1, COP), name="hull_n", ax=ax)
+            add(hull, lay.S(ax, k1[:K], COP), name="hull_n", ax=ax)
             add(hull[:, None], lay.P(ax, np.arange(m))[None, :], name="hull_w", ax=ax)
         self.n_rows = r
         rows, cols = np.concatenate(rows), np.concatenate(cols)
@@ -285,10 +292,11 @@ class FixedRows:
         fixed = np.where(used[None, :], d.slot_fixed.T, 0.0)
         lo[S["slot"]] = np.where(free, d.reach_lo.T + off, fixed)
         hi[S["slot"]] = np.where(free, d.reach_hi.T + off, fixed)
-        # eq. (15) at the touchdown sample
+        # eq. (15) on the row of the touchdown sample
         tk = np.where(free & (d.touchdown_k[None, :] > 0), d.touchdown_k[None, :], -1)
-        v[VS["reach15"]] = (self._ar_k[None, None, :] == tk[:, :, None]).reshape(2, -1) * -1.0
-        act = tk > 0
+        ind = self._ar_k[None, :, None] == tk[:, None, :]              # (2, N, m)
+        v[VS["reach15"]] = ind.reshape(2, -1) * 1.0
+        act = ind.any(axis=2)
         lo[S["reach15"]] = np.where(act, -d.com_distance, -INF)
         hi[S["reach15"]] = np.where(act, d.com_distance, INF)
         # variable bounds
@@ -365,7 +373,7 @@ class FixedCost:
         self.perm, self.indices, self.indptr = _csc_pattern(rows, cols, (lay.n, lay.n))
         self.vstack = {name: np.stack([np.arange(self.var[(ax, name)].start, self.var[(ax, name)].stop)
                                        for ax in range(2)]) for name in ("cp", "xp", "pp")}
-        self._pp_reg = np.where(iu == ju, self.REG, 0.0)
+        self._pp_diag = np.where(iu == ju, self.REG + 2.0 * self.w_step, 0.0)
         self._q = np.zeros(lay.n)
         self._cop1 = np.array([lay.S(ax, 1, COP) for ax in range(2)])
         self._hd1 = np.array([lay.S(ax, 1, HD) for ax in range(2)])
@@ -387,8 +395,7 @@ class FixedCost:
         v[VS["cp"]] = cp.ravel()[None, :]
         v[VS["xp"]] = xp.ravel()[None, :]
         pp = 2.0 * ((Rw.T * wc) @ Rw + (Xw.T * wx) @ Xw)
-        pp[np.diag_indices_from(pp)] += 2.0 * self.w_step
-        v[VS["pp"]] = (pp[self._iu, self._ju] + self._pp_reg)[None, :]
+        v[VS["pp"]] = (pp[self._iu, self._ju] + self._pp_diag)[None, :]
         q = self._q
         rc = d.r0[1:].T * wc                                 # (2, N)
         rx = d.xr0.T * wx
@@ -450,7 +457,8 @@ class SparseDcmMpc:
 
     ACCEPT_PRIM = 1e-3     # m: constraint violation tolerated in an iteration-capped solve (1 mm)
     ACCEPT_DUAL = 1e-2     # cost-gradient residual tolerated in an iteration-capped solve
-    SCALING_ITERS = 10     # fixed Ruiz equilibration at setup (0: none)
+    SCALING_ITERS = 2      # fixed Ruiz equilibration at setup (0: none); 10 was measured to
+                           # slow paper_fig2 to 60 iterations and 1e-3 m errors, 2 gives 20 and 7e-5
     OSQP_SCALING = 0       # OSQP's own (per-update) scaling iterations
     # Infinite bounds are given to OSQP as +-LOOSE (m): OSQP refactorises its KKT matrix
     # whenever a row changes type (loose <-> inequality <-> equality), which rows like the
@@ -460,11 +468,15 @@ class SparseDcmMpc:
     COLD_EPS = 0.1         # tolerance factor of cold-started solves
 
     def __init__(self, N: int, m: int, Tk: np.ndarray, weights, mg: float, eps: float = 1e-5,
-                 backend: str = "osqp", max_iter: int = 400, shift_warm_start: bool = True):
+                 backend: str = "osqp", max_iter: int = 400, shift_warm_start: bool = True,
+                 free_slots: bool = True):
+        """``free_slots=False`` (step adjustment off): the slots are folded into the
+        constants (:func:`fold_fixed_slots`) and the QP has no slot columns."""
         if backend not in ("osqp", "drake"):
             raise ValueError(f"backend: must be osqp or drake, got {backend!r}")
         self.backend = backend
-        self.lay = Layout(N, m)
+        self.free_slots = free_slots
+        self.lay = Layout(N, m if free_slots else 0, hull_samples(Tk))
         self.rows = FixedRows(self.lay)
         self.cost = FixedCost(self.lay, Tk, weights, mg)
         self.eps, self.max_iter = eps, max_iter
@@ -521,6 +533,9 @@ class SparseDcmMpc:
     # ------------------------------------------------------------ solve
     def solve(self, d: TickData) -> MpcSolution:
         t0 = time.perf_counter()
+        given = d
+        if not self.free_slots:
+            d = fold_fixed_slots(d)
         Ax, lo, hi = self.rows.values(d)
         Px, q = self.cost.values(d)
         self.last_data = (Px, q, Ax, lo, hi)
@@ -540,11 +555,13 @@ class SparseDcmMpc:
             z, ok, status, iters = self._solve_osqp(d, Px, q, Ax, lo, hi)
         t2 = time.perf_counter()
         psi, u, slots = extract(d, self.lay, z)
+        if not self.free_slots:
+            slots = np.where((given.slot_step >= 0)[:, None], given.slot_fixed, 0.0)
         t3 = time.perf_counter()
         self.timing["extract"] = t3 - t2
         return MpcSolution(ok=ok, status=status, solve_time=t3 - t0,
                            iterations=iters, times=d.times, psi=psi, u=u, slots=slots,
-                           slot_step=d.slot_step)
+                           slot_step=given.slot_step)
 
     OSQP_SETTINGS = {}     # extra OSQP settings (tuning experiments)
 
@@ -593,6 +610,7 @@ class SparseDcmMpc:
             ws.update_settings(eps_abs=self.eps, eps_rel=self.eps)
         t3 = time.perf_counter()
         info = res.info
+        self.last_info = info
         x = np.asarray(res.x) * sc.D
         y = np.asarray(res.y) * sc.Ec
         z = self._project(d, x)
@@ -642,19 +660,42 @@ class SparseDcmMpc:
         return z
 
     # ------------------------------------------------------------ warm start
-    def _shift_weights(self, dt):
+    def _shift_matrices(self, dt):
+        """Sparse maps (primal, dual) that move a solution dt later on the sample grid:
+        each new sample k is the linear interpolation of the old solution at
+        t_k + dt (the last sample is held); slots and non-sample rows are kept."""
         key = round(dt, 12)
         w = self._shift_cache.get(key)
         if w is None:
-            N = self.lay.N
+            lay, R, N = self.lay, self.rows, self.lay.N
             off = self._offsets
             tq = off[1:] + dt                                 # new samples 1..N, old time axis
             s = np.clip(np.searchsorted(off[1:], tq, side="right") - 1, 0, N - 1)
             s1 = np.minimum(s + 1, N - 1)
             span = np.where(s1 > s, off[1:][s1] - off[1:][s], 1.0)
-            frac = np.clip((tq - off[1:][s]) / span, 0.0, 1.0)
-            frac = np.where(s1 > s, frac, 0.0)
-            w = (s, s1, frac[:, None], 1.0 - frac[:, None], frac, 1.0 - frac)
+            frac = np.where(s1 > s, np.clip((tq - off[1:][s]) / span, 0.0, 1.0), 0.0)
+
+            def shift_map(n, blocks):
+                """blocks: (new rows (N, c) or (K, c), old rows of the same shape)."""
+                rows, cols, vals = [np.arange(n)], [np.arange(n)], [np.ones(n)]
+                keep = np.ones(n, dtype=bool)
+                for rw in blocks:
+                    K = rw.shape[0]
+                    a, b = np.minimum(s[:K], K - 1), np.minimum(s1[:K], K - 1)
+                    keep[rw.ravel()] = False
+                    for src, wt in ((a, 1.0 - frac[:K]), (b, frac[:K])):
+                        rows.append(rw.ravel()); cols.append(rw[src].ravel())
+                        vals.append(np.repeat(wt, rw.shape[1]))
+                rows[0], cols[0], vals[0] = rows[0][keep], cols[0][keep], vals[0][keep]
+                return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows),
+                                                            np.concatenate(cols))), shape=(n, n))
+            k1 = np.arange(1, N + 1)
+            xb = [lay.S(ax, k1[:, None], np.arange(NX)[None, :]) for ax in range(2)]
+            S = R.stack
+            yb = [S["dyn"][ax].reshape(N, len(DYN)) for ax in range(2)]
+            yb += [S[name][ax][:, None] for name in ("lo", "hi", "hd", "h", "reach15") for ax in range(2)]
+            yb.append(R.blocks["hull"][:, None])
+            w = (shift_map(lay.n, xb), shift_map(R.n_rows, yb))
             if len(self._shift_cache) < 8:
                 self._shift_cache[key] = w
         return w
@@ -662,24 +703,13 @@ class SparseDcmMpc:
     def _warm(self, d):
         """The previous solution, moved to this tick's samples and slots."""
         t_prev, x, y, slot_prev = self._prev
-        x = x.copy(); y = y.copy()
         lay, R, N, m = self.lay, self.rows, self.lay.N, self.lay.m
-        xx = x.reshape(2, lay.per_axis)
         if self.shift_warm_start and d.t > t_prev:
-            s, s1, f2, g2, f1, g1 = self._shift_weights(d.t - t_prev)
-            st = xx[:, :NX * N].reshape(2, N, NX)
-            xx[:, :NX * N] = (g2 * st[:, s] + f2 * st[:, s1]).reshape(2, NX * N)
-            S = R.stack
-            rw = S["dyn"].reshape(2, N, len(DYN))
-            yy = y[rw]
-            y[rw] = g2 * yy[:, s] + f2 * yy[:, s1]
-            for name in ("lo", "hi", "hd", "h"):
-                rw = S[name]
-                v = y[rw]
-                y[rw] = g1 * v[:, s] + f1 * v[:, s1]
-            rw = R.blocks["hull"]
-            v = y[rw]
-            y[rw] = g1 * v[s] + f1 * v[s1]
+            Wx, Wy = self._shift_matrices(d.t - t_prev)
+            x, y = Wx @ x, Wy @ y
+        else:
+            x, y = x.copy(), y.copy()
+        xx = x.reshape(2, lay.per_axis)
         if not np.array_equal(slot_prev, d.slot_step):
             # A footstep landed: slot i now holds the step old slot i+1 held.
             src = np.full(m, -1)
@@ -694,7 +724,6 @@ class SparseDcmMpc:
             fill = np.where(free, d.slot_nominal.T,
                             np.where((d.slot_step >= 0)[None, :], d.slot_fixed.T, 0.0))
             p[:] = np.where(has[None, :], p[:, srcc], fill)
-            for name in ("slot", "reach15"):
-                rw = R.stack[name]
-                y[rw] = np.where(has[None, :], y[rw[:, srcc]], 0.0)
+            rw = R.stack["slot"]
+            y[rw] = np.where(has[None, :], y[rw[:, srcc]], 0.0)
         return x, y

@@ -25,6 +25,19 @@ from .scenario import Scenario
 
 FREE = -1
 
+# The DSP hull edges couple the two axes, which doubles the band of the KKT system
+# OSQP factorises every tick (measured: refactorisation 230 -> 120 us at N = 100 without
+# them). They are therefore enforced only on the samples of the first HULL_TIME seconds,
+# which always hold the next double support (a step period is under 1 s in our
+# scenarios); further out the per-axis support box of eq. (14) alone applies.
+HULL_TIME = 1.0   # s (ours)
+
+
+def hull_samples(Tk: np.ndarray) -> int:
+    """Number of leading samples (1..K) that carry the DSP hull edges."""
+    ends = np.cumsum(np.asarray(Tk, dtype=float))
+    return int(max(1, np.searchsorted(ends, HULL_TIME + 1e-9, side="right")))
+
 
 @dc.dataclass
 class TickData:
@@ -54,10 +67,11 @@ class TickData:
     hd_max: float                 # scaled |hd| bound (0 when the CMP is off)
     h_max: float                  # scaled |H| bound
     hard_terminal: bool = False   # eq. (14) as hard equalities instead of a penalty
-    # DSP hull edges (they couple the axes): hull_lo <= n . cop - hull_w . p <= hull_hi
-    hull_n: np.ndarray | None = None    # (N, 2) unit normal of the feet's connecting edge, 0 in SSP
-    hull_w: np.ndarray | None = None    # (N, m, 2) slot coefficients
-    hull_lo: np.ndarray | None = None   # (N,)
+    # DSP hull edges (they couple the axes), samples 1..K (K = hull_samples(Tk)):
+    # hull_lo <= n . cop - hull_w . p <= hull_hi
+    hull_n: np.ndarray | None = None    # (K, 2) unit normal of the feet's connecting edge, 0 in SSP
+    hull_w: np.ndarray | None = None    # (K, m, 2) slot coefficients
+    hull_lo: np.ndarray | None = None   # (K,)
     hull_hi: np.ndarray | None = None
 
     @property
@@ -119,6 +133,7 @@ class ProblemBuilder:
         self.Tk = np.concatenate([[mpc.period], np.full(self.N - 1, rest)])
         self.offsets = np.concatenate([[0.0], np.cumsum(self.Tk)])
         self.mg = s.robot.mass * height.g
+        self.K = hull_samples(self.Tk)
         sl = mpc.step_limits
         self.sl = sl
         self._tables()
@@ -230,7 +245,8 @@ class ProblemBuilder:
                 sf = slot_of[f]
                 slots[:, ax] = sf
                 bound[:, ax] = np.where(sf >= 0, sign * half[ax], sign * half[ax] + footholds[f, ax])
-        hull = hull_rows(sup, est, footholds, slot_of, half, m)
+        K = self.K
+        hull = hull_rows(sup[:K], est, footholds, slot_of, half, m)
         sl = self.sl
         reach_prev_slot = np.full(m, FREE, dtype=int)
         reach_prev = np.zeros((m, 2))
@@ -326,7 +342,8 @@ def _build_reference(self: "ProblemBuilder", t: float, psi0: np.ndarray, foothol
                     slots[k, ax] = slot_of[f]
                 else:
                     bound[k, ax] += footholds[f][ax]
-    sups = np.array([[plan.support(tk)[0], plan.support(tk)[-1]] for tk in times[1:]], dtype=int)
+    sups = np.array([[plan.support(tk)[0], plan.support(tk)[-1]] for tk in times[1:self.K + 1]],
+                    dtype=int)
     hull = hull_rows(sups, np.asarray(est, dtype=float), footholds, slot_of, half, m)
     sl = self.sl
     reach_prev_slot = np.full(m, FREE, dtype=int)
@@ -360,3 +377,31 @@ def _build_reference(self: "ProblemBuilder", t: float, psi0: np.ndarray, foothol
         h_max=(r.h_max / self.mg) if self.cmp_on else 0.0,
         hard_terminal=self.s.mpc.terminal == "hard",
         hull_n=hull[0], hull_w=hull[1], hull_lo=hull[2], hull_hi=hull[3])
+
+
+def fold_fixed_slots(d: TickData) -> TickData:
+    """The same problem with every footstep slot fixed and folded into the constants.
+
+    When step adjustment is off (modes cop, cop+cmp) the slots p of eq. (11) are
+    known numbers, so cop_ref = r0 + Rw p, xi_ref = xr0 + Xw p, the support bounds
+    and the hull rows become constant and the QP needs no slot columns (they are
+    dense: every sample's rows touch them, which is what makes the KKT system
+    expensive to factorise). The step-deviation cost is then a constant, dropped."""
+    used = d.slot_step >= 0
+    if np.any(np.isnan(d.slot_fixed[used])):
+        raise ValueError("fold_fixed_slots: a slot is free")
+    P = np.where(used[:, None], d.slot_fixed, 0.0)
+    lo, hi = d.lo.copy(), d.hi.copy()
+    for bound, slot in ((lo, d.lo_slot), (hi, d.hi_slot)):
+        has = slot >= 0
+        bound += np.where(has, P[np.maximum(slot, 0), np.arange(2)[None, :]], 0.0)
+    shift = np.einsum("kia,ia->k", d.hull_w, P)
+    none = np.full_like(d.lo_slot, FREE)
+    return dc.replace(
+        d, slot_step=np.zeros(0, dtype=int), slot_fixed=np.zeros((0, 2)), slot_nominal=np.zeros((0, 2)),
+        r0=d.r0 + d.Rw @ P, Rw=np.zeros((d.Rw.shape[0], 0)), xr0=d.xr0 + d.Xw @ P,
+        Xw=np.zeros((d.Xw.shape[0], 0)), lo=lo, lo_slot=none, hi=hi, hi_slot=none.copy(),
+        reach_prev_slot=np.zeros(0, dtype=int), reach_prev=np.zeros((0, 2)),
+        reach_lo=np.zeros((0, 2)), reach_hi=np.zeros((0, 2)), touchdown_k=np.zeros(0, dtype=int),
+        hull_w=np.zeros((d.hull_w.shape[0], 0, 2)), hull_lo=d.hull_lo + shift,
+        hull_hi=d.hull_hi + shift)

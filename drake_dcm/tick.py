@@ -50,7 +50,7 @@ class MpcTick:
         self.builder = ProblemBuilder(s, self.plan, self.height)
         b = self.builder
         factory = mpc_factory or (lambda: SparseDcmMpc(b.N, b.m, b.Tk, s.mpc.weights, b.mg,
-                                                       s.mpc.osqp_eps))
+                                                       s.mpc.osqp_eps, free_slots=b.steps_on))
         self.mpc = factory()
         self.footholds = self.plan.nominal.copy()
         self.memory = None          # (2, 3): hd, cop, H per axis at the current time (scaled)

@@ -136,3 +136,26 @@ def test_osqp_scaled_workspace_equals_the_program(recorded):
     D, E = np.diag(sc.D), np.diag(sc.E)
     assert np.allclose(Ps, sc.c * D @ mpc.cost.matrix(Px).toarray() @ D)
     assert np.allclose(As, E @ mpc.rows.matrix(Ax).toarray() @ D)
+
+
+def test_folded_slots_solve_the_same_problem(recorded):
+    """Step adjustment off: folding the fixed slots into the constants changes no decision
+    (condensed oracle on both forms), and the fast folded tick matches the oracle."""
+    from drake_dcm.mpc_condensed import CondensedDcmMpc
+    from drake_dcm.mpc_problem import fold_fixed_slots
+    s, times, states = recorded
+    s = dc.replace(s, mpc=dc.replace(s.mpc, mode="cop+cmp"))
+    tick, seq = _tickdata_sequence(s, times[:12], states[:12])
+    b = tick.builder
+    assert tick.mpc.lay.m == 0 and not tick.mpc.free_slots
+    oracle = CondensedDcmMpc(b.N, b.m, b.Tk, s.mpc.weights, b.mg)
+    for d in seq[::4]:
+        a, c = oracle.solve(d), oracle.solve(fold_fixed_slots(d))
+        assert a.ok and c.ok
+        assert np.abs(a.psi[:, :, COP] - c.psi[:, :, COP]).max() < 1e-7
+        assert np.abs(a.psi[:, :, HD] - c.psi[:, :, HD]).max() < 1e-7
+    with pytest.raises(ValueError, match="free"):
+        fold_fixed_slots(_tickdata_sequence(load_scenario("paper_comparison"), times[:1],
+                                            states[:1])[1][0])
+    r = replay(s, times, states)
+    assert r["fallbacks"] == 0 and r["ticks_over_tolerance"] == 0, r["max_deviation"]
