@@ -1,4 +1,5 @@
-"""WholeBodyController: static QP, fallback, closed-loop standing, one-leg balance."""
+"""WholeBodyController: static QP, fallback, closed-loop standing, one-leg balance,
+tracking of the planned angular momentum (desired_h), the controller subdiagram's wiring."""
 import time
 
 import numpy as np
@@ -28,13 +29,15 @@ def standing():
     return plant, ctx, wbc
 
 
-def _fix_inputs(wbc, context, x, com, sched=(1.0, 1.0), swing=None):
+def _fix_inputs(wbc, context, x, com, sched=(1.0, 1.0), swing=None, h=None):
     z = np.zeros(3)
     wbc.GetInputPort("plant_state").FixValue(context, x)
     wbc.GetInputPort("desired_com").FixValue(context, com)
     wbc.GetInputPort("desired_com_vel").FixValue(context, z)
     wbc.GetInputPort("desired_com_acc").FixValue(context, z)
     wbc.GetInputPort("desired_hdot").FixValue(context, z)
+    if h is not None:       # else left unconnected: zero
+        wbc.GetInputPort("desired_h").FixValue(context, np.asarray(h, dtype=float))
     wbc.GetInputPort("contact_schedule").FixValue(context, np.array(sched))
     wbc.GetInputPort("swing_foot_target").FixValue(
         context, np.zeros(12) if swing is None else swing)
@@ -51,8 +54,9 @@ def _tick(wbc, context):
 def test_ports(standing):
     _, _, wbc = standing
     for name in ("plant_state", "desired_com", "desired_com_vel", "desired_com_acc",
-                 "desired_hdot", "contact_schedule", "swing_foot_target"):
+                 "desired_hdot", "desired_h", "contact_schedule", "swing_foot_target"):
         assert wbc.HasInputPort(name)
+    assert wbc.GetInputPort("desired_h").size() == 3
     assert wbc.GetOutputPort("joint_torques").size() == robot.NUM_JOINTS
     assert wbc.GetOutputPort("status").size() == 3
     assert wbc.GetOutputPort("contact_forces").size() == 24
@@ -263,3 +267,108 @@ def test_posture_reference_follows_height(standing):
     ref = robot.standing_posture(plant, pc, com_height=0.65)
     assert abs(q65[knee] - ref[knee]) < 5e-3
     assert q65[knee] > q80[knee] + 0.3         # a deeper knee bend
+
+
+def _momentum_rate(plant, wbc, x, forces):
+    """Rate of centroidal angular momentum of the QP's corner forces (about the CoM)."""
+    pc = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(pc, x)
+    c = plant.CalcCenterOfMassPositionInWorld(pc)
+    F = np.asarray(forces).reshape(2, 4, 3)
+    out = np.zeros(3)
+    for i, frame in enumerate(robot.foot_frames(plant)):
+        pts = plant.CalcPointsPositions(pc, frame, wbc.contact_points(), plant.world_frame()).T
+        out += np.cross(pts - c, F[i]).sum(axis=0)
+    return out
+
+
+def test_desired_h_drives_momentum_rate(standing):
+    """Hdot_cmd = desired_hdot + k (desired_h - L): at rest (L = 0) a planned momentum
+    along +x / +y / -y makes the QP's contact wrench turn the robot that way, by about
+    k * desired_h (the momentum-rate task is weighted up here so that it dominates);
+    an unconnected desired_h port is zero (pure damping)."""
+    plant, ctx, _ = standing
+    P = WbcParams(w_hdot=1.0)
+    wbc = WholeBodyController(plant, mu=0.7, params=P)
+    x = plant.GetPositionsAndVelocities(ctx)
+    c = plant.CalcCenterOfMassPositionInWorld(ctx)
+    context = wbc.CreateDefaultContext()
+    _fix_inputs(wbc, context, x, c)                     # desired_h unconnected
+    _, f, status = _tick(wbc, context)
+    assert status[0] == 1.0
+    hd_free = _momentum_rate(plant, wbc, x, f)
+    _fix_inputs(wbc, context, x, c, h=np.zeros(3))
+    _, f, _ = _tick(wbc, context)
+    hd0 = _momentum_rate(plant, wbc, x, f)
+    np.testing.assert_allclose(hd0, hd_free, atol=1e-6)
+    assert np.linalg.norm(hd0) < 0.1
+    H = 5.0
+    for axis, sign in ((0, 1.0), (1, 1.0), (1, -1.0)):
+        h = np.zeros(3)
+        h[axis] = sign * H
+        _fix_inputs(wbc, context, x, c, h=h)
+        _, f, status = _tick(wbc, context)
+        assert status[0] == 1.0
+        hd = _momentum_rate(plant, wbc, x, f) - hd0
+        cmd = P.k_ang_momentum * sign * H
+        assert sign * hd[axis] > 0.5 * abs(cmd), (axis, sign, hd)   # the right way
+        assert sign * hd[axis] < 1.2 * abs(cmd), (axis, sign, hd)
+        other = [k for k in range(3) if k != axis]
+        assert np.all(np.abs(hd[other]) < 0.2 * abs(cmd)), (axis, sign, hd)
+
+
+def test_desired_h_equal_to_measured_momentum_stops_the_damping(standing):
+    """With momentum in the state (arms and torso pitching: L_y > 0), desired_h = 0
+    damps it (commanded Hdot_y = -k L_y) and desired_h = L cancels that damping:
+    the commanded momentum rate rises by about k L_y."""
+    plant, ctx, _ = standing
+    P = WbcParams(w_hdot=1.0)
+    wbc = WholeBodyController(plant, mu=0.7, params=P)
+    pc = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(pc, plant.GetPositionsAndVelocities(ctx))
+    v = np.zeros(plant.num_velocities())
+    for name, rate in (("l_shoulder_pitch", 1.0), ("r_shoulder_pitch", 1.0),
+                       ("torso_pitch", 0.3)):
+        v[plant.GetJointByName(name).velocity_start()] = rate
+    plant.SetVelocities(pc, v)
+    c = plant.CalcCenterOfMassPositionInWorld(pc)
+    L = plant.CalcSpatialMomentumInWorldAboutPoint(pc, c).rotational()
+    assert L[1] > 0.5
+    x = plant.GetPositionsAndVelocities(pc)
+    z = np.zeros(3)
+    rates = []
+    for h in (z, L):
+        sol = wbc.solve(x, c, z, z, z, [1, 1], np.zeros(12), h_des=h)
+        assert sol.ok
+        rates.append(_momentum_rate(plant, wbc, x, sol.forces))
+    # h_des = None is h_des = 0
+    sol = wbc.solve(x, c, z, z, z, [1, 1], np.zeros(12))
+    np.testing.assert_allclose(_momentum_rate(plant, wbc, x, sol.forces), rates[0], atol=1e-6)
+    rise = rates[1][1] - rates[0][1]
+    assert 0.5 * P.k_ang_momentum * L[1] < rise < 1.2 * P.k_ang_momentum * L[1], (rates, L)
+
+
+def test_controller_subdiagram_feeds_desired_h():
+    """The shared controller subdiagram wires the MPC's desired_h (H_x, H_y) as
+    (H_x, H_y, 0) to the WBC's desired_h (gain 0 with use_desired_h False)."""
+    from drake_dcm.diagrams.controller import add_walking_controller
+    from drake_dcm.diagrams.humanoid_sim import HumanoidOptions, humanoid_scenario
+    from drake_dcm.gait import FootstepPlan
+    from drake_dcm.height import HeightPlan
+    from drake_dcm.scenario import load_scenario
+    s, _ = humanoid_scenario(load_scenario("paper_comparison"))
+    plan = FootstepPlan.from_scenario(s)
+    height = HeightPlan.from_scenario(s, plan)
+    plant = MultibodyPlant(1e-3)
+    robot.add_humanoid(plant)
+    plant.Finalize()
+    for use, gain in ((True, 1.0), (False, 0.0)):
+        ctl, parts = add_walking_controller(DiagramBuilder(), s, plant, plan, height,
+                                            HumanoidOptions(use_desired_h=use))
+        mpc, h3, wbc = parts["controller"], parts["h3"], parts["wbc"]
+        assert ctl.AreConnected(mpc.GetOutputPort("desired_h"), h3.get_input_port())
+        assert ctl.AreConnected(h3.get_output_port(), wbc.GetInputPort("desired_h"))
+        assert ctl.HasOutputPort("desired_h")
+        hc = h3.CreateDefaultContext()
+        h3.get_input_port().FixValue(hc, [3.0, -4.0])
+        np.testing.assert_allclose(h3.get_output_port().Eval(hc), [3.0 * gain, -4.0 * gain, 0.0])

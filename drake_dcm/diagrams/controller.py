@@ -4,14 +4,19 @@
 
   plant_state ─▶ CentroidalStateEstimator ─com_state─▶ HumanoidMpcController
                         │ sole_positions                │ desired_dcm, desired_cmp,
-                        ▼                               │ desired_hdot, footsteps
+                        ▼                               │ desired_hdot, desired_h, footsteps
                  SwingFootTrajectory ◀─footsteps────────┤
                         │                               ▼
                         │                        DcmTrackingLaw ─▶ desired_com(_vel,_acc)
                         ▼                               │
-                 WholeBodyController ◀──────────────────┘ (+ HdotTo3)
-                        │
+                 WholeBodyController ◀──────────────────┘ (+ HdotTo3 for desired_hdot
+                        │                                  and for desired_h)
                         ▼ joint_torques
+
+The WBC's angular-momentum task tracks the MPC's plan: ``Hdot_cmd = desired_hdot +
+k_ang_momentum (desired_h - L)`` with ``desired_hdot``, ``desired_h`` the MPC's
+(x, y) and 0 in z (so L_z is damped towards 0). ``HumanoidOptions.use_desired_h``
+False feeds ``desired_h = 0`` (pure damping of L), ``use_hdot`` False ``desired_hdot = 0``.
 
 :func:`add_walking_controller` adds one ``Diagram`` named ``controller`` to a builder
 (the HardwareStation pattern: the same subdiagram is fed by the MultibodyPlant in
@@ -24,7 +29,8 @@ Ports of the subdiagram
           ``contact_forces``       (24) WBC corner forces (world).
           ``wbc_status``           (3) [solve_ok, solve_time_s, failures].
           ``desired_dcm`` (3), ``desired_com`` (3), ``desired_cop`` (2),
-          ``desired_cmp`` (2), ``desired_hdot`` (2), ``footsteps`` (3 n_steps),
+          ``desired_cmp`` (2), ``desired_hdot`` (2), ``desired_h`` (2),
+          ``footsteps`` (3 n_steps),
           ``mpc_status`` (5): the MPC's outputs.
           ``cmp_command`` (3), ``contact_schedule`` (2), ``swing_foot_target`` (12),
           ``com_state`` (6), ``sole_positions`` (6).
@@ -52,6 +58,7 @@ _OUTPUTS = (
     ("desired_cop", "mpc", "desired_cop"),
     ("desired_cmp", "mpc", "desired_cmp"),
     ("desired_hdot", "mpc", "desired_hdot"),
+    ("desired_h", "mpc", "desired_h"),
     ("footsteps", "mpc", "footsteps"),
     ("mpc_status", "mpc", "status"),
     ("cmp_command", "law", "cmp_command"),
@@ -72,7 +79,7 @@ def add_walking_controller(builder, scenario, plant, plan, height, options=None,
     of the humanoid used for kinematics and dynamics only (it may or may not be in
     ``builder``). ``options``: :class:`~drake_dcm.diagrams.humanoid_sim.HumanoidOptions`.
     ``parts`` holds the inner systems (estimator, controller (the MPC), tick, swing,
-    law, hdot3, wbc) and ``options``.
+    law, hdot3, h3, wbc) and ``options``.
     """
     # imported here: humanoid_sim will import this module
     from .humanoid_sim import (WBC_FRICTION, DcmTrackingLaw, HdotTo3, HumanoidMpcController,
@@ -91,6 +98,7 @@ def add_walking_controller(builder, scenario, plant, plan, height, options=None,
         touchdown_depth=opt.touchdown_depth, retarget_until=opt.retarget_until))
     law = b.AddNamedSystem("dcm_tracking", DcmTrackingLaw(height, s.mpc.period, opt.dcm_gain))
     hd3 = b.AddNamedSystem("hdot3", HdotTo3(1.0 if opt.use_hdot else 0.0))
+    h3 = b.AddNamedSystem("h3", HdotTo3(1.0 if opt.use_desired_h else 0.0, name="desired_h"))
     wp = copy.deepcopy(opt.wbc) if opt.wbc is not None else humanoid_wbc_params()
     wp.nominal_com_height = s.height.com_height
     wp.period = opt.wbc_period
@@ -110,13 +118,15 @@ def add_walking_controller(builder, scenario, plant, plan, height, options=None,
     b.Connect(mpc.GetOutputPort("desired_dcm"), law.GetInputPort("desired_dcm"))
     b.Connect(mpc.GetOutputPort("desired_cmp"), law.GetInputPort("desired_cmp"))
     b.Connect(mpc.GetOutputPort("desired_hdot"), hd3.get_input_port())
+    b.Connect(mpc.GetOutputPort("desired_h"), h3.get_input_port())
     for n in ("desired_com", "desired_com_vel", "desired_com_acc"):
         b.Connect(law.GetOutputPort(n), wbc.GetInputPort(n))
     b.Connect(hd3.get_output_port(), wbc.GetInputPort("desired_hdot"))
+    b.Connect(h3.get_output_port(), wbc.GetInputPort("desired_h"))
     b.Connect(swing.GetOutputPort("swing_foot_target"), wbc.GetInputPort("swing_foot_target"))
     b.Connect(swing.GetOutputPort("contact_schedule"), wbc.GetInputPort("contact_schedule"))
 
-    systems = dict(estimator=est, mpc=mpc, swing=swing, law=law, hdot3=hd3, wbc=wbc)
+    systems = dict(estimator=est, mpc=mpc, swing=swing, law=law, hdot3=hd3, h3=h3, wbc=wbc)
     b.ExportInput(x_in.get_input_port(), "plant_state")
     for out, key, port in _OUTPUTS:
         b.ExportOutput(systems[key].GetOutputPort(port), out)
@@ -124,5 +134,5 @@ def add_walking_controller(builder, scenario, plant, plan, height, options=None,
     diagram.set_name(name)
     controller = builder.AddSystem(diagram)
     parts = dict(estimator=est, controller=mpc, tick=tick, swing=swing, law=law, hdot3=hd3,
-                 wbc=wbc, options=opt)
+                 h3=h3, wbc=wbc, options=opt)
     return controller, parts

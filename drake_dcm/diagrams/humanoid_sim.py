@@ -4,13 +4,13 @@
 
   plant_state ─▶ CentroidalStateEstimator ─com_state─▶ DcmMpcController
                         │ sole_positions               │ desired_dcm, desired_cmp, desired_hdot,
-                        ▼                              │ footsteps
+                        ▼                              │ desired_h, footsteps
                  SwingFootTrajectory ◀─footsteps───────┤
                         │ swing_foot_target,           ▼
                         │ contact_schedule       DcmTrackingLaw (Englsberger 2015)
                         ▼                              │ desired_com(_vel,_acc)
-                 WholeBodyController ◀─────────────────┘
-                        │ joint_torques
+                 WholeBodyController ◀─────────────────┘ (+ desired_hdot, desired_h:
+                        │ joint_torques                    Hdot_cmd = Hdot_des + k (H_des - H))
                         ▼
   PushDisturbance ─▶ PushToSpatialForce ─▶ MultibodyPlant (1 ms, SAP) ◀── ground
 
@@ -88,6 +88,9 @@ class HumanoidOptions:
     wbc: WbcParams | None = None    # None: humanoid_wbc_params()
     log_period: float = LOG_PERIOD
     use_hdot: bool = True           # feed the MPC's Hdot to the WBC (else 0)
+    use_desired_h: bool = True      # the WBC tracks the MPC's planned H (x, y):
+                                    # Hdot_cmd = Hdot_des + k (H_des - H); else it
+                                    # damps H towards 0 (H_des = 0)
     retarget_until: float = 0.8     # swing phase after which the swing end point is frozen
     pin_landed_feet: bool = True    # the MPC's landed footholds = measured landing
     wbc_period: float = WBC_PERIOD  # s, whole-body QP update period
@@ -248,14 +251,18 @@ class HumanoidMpcController(DcmMpcController):
 
 
 class HdotTo3(LeafSystem):
-    """(Hdot_x, Hdot_y) -> (Hdot_x, Hdot_y, 0)."""
+    """(Hdot_x, Hdot_y) -> gain * (Hdot_x, Hdot_y, 0).
 
-    def __init__(self, gain: float = 1.0):
+    ``name`` names the ports (input ``name`` (2), output ``name + "3"`` (3)): the
+    default converts the MPC's ``desired_hdot``; ``HdotTo3(name="desired_h")``
+    converts its planned momentum (H_x, H_y) the same way."""
+
+    def __init__(self, gain: float = 1.0, name: str = "desired_hdot"):
         super().__init__()
         self.g = gain
-        self.DeclareVectorInputPort("desired_hdot", 2)
+        self.DeclareVectorInputPort(name, 2)
         self.DeclareVectorOutputPort(
-            "desired_hdot3", 3, lambda c, o: o.SetFromVector(
+            name + "3", 3, lambda c, o: o.SetFromVector(
                 self.g * np.append(self.get_input_port(0).Eval(c), 0.0)))
 
 
@@ -424,7 +431,8 @@ def _add_loggers(b, opt, s, state, probe, ctl, push) -> dict:
         "schedule": LogVectorOutput(ctl.GetOutputPort("contact_schedule"), b, lp),
         "swing_target": LogVectorOutput(ctl.GetOutputPort("swing_foot_target"), b, lp),
     }
-    for name in ("desired_dcm", "desired_cop", "desired_cmp", "desired_hdot", "footsteps"):
+    for name in ("desired_dcm", "desired_cop", "desired_cmp", "desired_hdot", "desired_h",
+                 "footsteps"):
         loggers["mpc_" + name] = LogVectorOutput(ctl.GetOutputPort(name), b, period)
     loggers["mpc_status"] = LogVectorOutput(ctl.GetOutputPort("mpc_status"), b, period)
     return loggers
@@ -490,6 +498,7 @@ def make_humanoid_log(parts, L, wall, t_end, fell_at, t_stop) -> dict:
         mpc_iterations=st[:, 2],
         mpc_desired_dcm=L["mpc_desired_dcm"].data().T, mpc_desired_cop=L["mpc_desired_cop"].data().T,
         mpc_desired_cmp=L["mpc_desired_cmp"].data().T, mpc_desired_hdot=L["mpc_desired_hdot"].data().T,
+        mpc_desired_h=L["mpc_desired_h"].data().T,
         mpc_footsteps=L["mpc_footsteps"].data().T,
         wbc_t=L["wbc_status"].sample_times(), wbc_solve_s=wst[:, 1], wbc_ok=ok.astype(float),
         wbc_failures=np.array(wst[-1, 2] if len(wst) else 0.0),
@@ -615,6 +624,19 @@ def measured_cop_outside(log: dict, plan) -> np.ndarray:
     return np.asarray(out)
 
 
+def h_tracking_error(log: dict) -> dict | None:
+    """|L_xy - H_des| over the run [N m s]: the measured centroidal angular momentum
+    (x, y) against the MPC's planned ``desired_h`` (held between MPC ticks); None
+    without the MPC's desired_h in the log."""
+    if "mpc_desired_h" not in log or not len(log["mpc_desired_h"]):
+        return None
+    mt, hd = np.asarray(log["mpc_t"]), np.asarray(log["mpc_desired_h"])
+    k = np.clip(np.searchsorted(mt, np.asarray(log["t"]), side="right") - 1, 0, len(mt) - 1)
+    e = np.linalg.norm(np.asarray(log["angular_momentum"])[:, :2] - hd[k], axis=1)
+    return {"rms": float(np.sqrt(np.mean(e ** 2))), "max": float(np.max(e)),
+            "peak_desired": float(np.max(np.linalg.norm(hd, axis=1)))}
+
+
 def humanoid_summary(log: dict, plan, s: Scenario, notes=()) -> dict:
     from ..results import summarize
     sm = summarize(log, plan, s)
@@ -653,6 +675,7 @@ def humanoid_summary(log: dict, plan, s: Scenario, notes=()) -> dict:
         "measured_cop_outside_patch_m": {"max": float(np.max(cop_out)) if len(cop_out) else 0.0,
                                          "p95": float(np.percentile(cop_out, 95)) if len(cop_out) else 0.0},
         "peak_hdot_measured_Nm": float(np.max(np.linalg.norm(log["hdot_measured"][:, :2], axis=1))),
+        "angular_momentum_tracking_error_Nms": h_tracking_error(log),
         "notes": list(notes),
     })
     return sm

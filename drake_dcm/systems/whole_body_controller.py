@@ -24,11 +24,17 @@ Hard constraints
 Costs (weighted least squares, see :class:`WbcParams`)
   * linear momentum rate: ``sum f / m + g = a_com_cmd``, with
     ``a_com_cmd = desired_com_acc + kp_com (desired_com - c) + kd_com (desired_com_vel - cdot)``;
-  * centroidal angular-momentum rate about the CoM:
-    ``sum (p_i - c) x f_i = desired_hdot - k_ang_momentum * L``
-    (exact under the dynamics constraint: gravity acts at the CoM, so the
-    contact wrench is the whole rate of centroidal momentum; pydrake 1.51 does
-    not expose a centroidal momentum matrix, and none is needed this way);
+  * centroidal angular-momentum rate about the CoM (world), tracking the
+    planned momentum:
+    ``sum (p_i - c) x f_i = Hdot_cmd = desired_hdot + k_ang_momentum (desired_h - L)``,
+    ``L`` the measured centroidal angular momentum. The MPC plans H_x, H_y only:
+    the controller subdiagram feeds ``desired_h = (H_x, H_y, 0)``, so x, y track
+    the plan and z is damped towards 0 (``Hdot_z = desired_hdot_z - k L_z``); with
+    ``desired_h`` zero (or unconnected) this is the plain damping
+    ``desired_hdot - k_ang_momentum L``. (The task is exact under the dynamics
+    constraint: gravity acts at the CoM, so the contact wrench is the whole rate
+    of centroidal momentum; pydrake 1.51 does not expose a centroidal momentum
+    matrix, and none is needed this way);
   * swing foot position / orientation PD (targets from ``swing_foot_target``,
     flat sole with yaw ``heading``);
   * pelvis and torso orientation upright (yaw ``heading``), PD;
@@ -41,7 +47,12 @@ Input ports (all vector-valued)
   ``desired_com``        (3) world.
   ``desired_com_vel``    (3) world.
   ``desired_com_acc``    (3) world feed-forward (e.g. :func:`dcm_tracking_com_acc`).
-  ``desired_hdot``       (3) centroidal angular-momentum rate about the CoM, world.
+  ``desired_hdot``       (3) centroidal angular-momentum rate about the CoM, world
+                         [N m] (feed-forward of the momentum-rate task).
+  ``desired_h``          (3) planned centroidal angular momentum about the CoM,
+                         world [N m s], tracked with gain ``k_ang_momentum``
+                         (e.g. the MPC's (H_x, H_y) with z = 0). Optional: left
+                         unconnected it is zero (momentum damped towards 0).
   ``contact_schedule``   (2) 1.0 if the left / right foot is a stance foot.
   ``swing_foot_target``  (12) left sole pos (3), vel (3), right sole pos (3),
                          vel (3), world; used for the foot that is not in stance
@@ -85,7 +96,8 @@ class WbcParams:
     kp_com: float = 60.0               # CoM position feedback [1/s^2]
     kd_com: float = 15.0               # CoM velocity feedback [1/s]
     w_hdot: float = 1e-3               # weight of the angular-momentum-rate residual [(N m)^-2]
-    k_ang_momentum: float = 2.0        # angular-momentum damping [1/s]
+    k_ang_momentum: float = 2.0        # angular-momentum feedback [1/s]:
+                                       # Hdot_cmd = desired_hdot + k (desired_h - L)
     # swing foot
     w_swing_pos: float = 100.0
     w_swing_rot: float = 20.0
@@ -259,6 +271,7 @@ class WholeBodyController(LeafSystem):
         self._comv_port = self.DeclareVectorInputPort("desired_com_vel", 3)
         self._coma_port = self.DeclareVectorInputPort("desired_com_acc", 3)
         self._hdot_port = self.DeclareVectorInputPort("desired_hdot", 3)
+        self._h_port = self.DeclareVectorInputPort("desired_h", 3)
         self._sched_port = self.DeclareVectorInputPort("contact_schedule", 2)
         self._swing_port = self.DeclareVectorInputPort("swing_foot_target", 12)
         # discrete state: [tau (nu), forces (24), status (3)]
@@ -359,8 +372,10 @@ class WholeBodyController(LeafSystem):
         return (1.0 - a) * qs[i] + a * qs[i + 1]
 
     def solve(self, x_plant, com_des, com_vel_des, com_acc_des, hdot_des,
-              contact_schedule, swing_target) -> WbcSolution:
-        """Solve one QP for the given plant state and task inputs."""
+              contact_schedule, swing_target, h_des=None) -> WbcSolution:
+        """Solve one QP for the given plant state and task inputs. ``h_des`` (3):
+        the planned centroidal angular momentum (the ``desired_h`` port); None: zero,
+        i.e. the angular momentum is damped towards 0."""
         t0 = time.perf_counter()
         c0 = time.thread_time()
         x_plant = np.asarray(x_plant, dtype=float)
@@ -369,10 +384,12 @@ class WholeBodyController(LeafSystem):
         com_vel_des = np.asarray(com_vel_des, float)
         com_acc_des = np.asarray(com_acc_des, float)
         hdot_des = np.asarray(hdot_des, float)
+        h_des = np.zeros(3) if h_des is None else np.asarray(h_des, float)
         contact_schedule = np.asarray(contact_schedule, float)
         swing_target = np.asarray(swing_target, dtype=float)
         if not np.isfinite(np.concatenate([x_plant, com_des, com_vel_des, com_acc_des,
-                                           hdot_des, contact_schedule, swing_target])).all():
+                                           hdot_des, h_des, contact_schedule,
+                                           swing_target])).all():
             return self._fallback(q, v, t0)
         P = self._p
         p = self._plant
@@ -438,7 +455,8 @@ class WholeBodyController(LeafSystem):
         # centroidal tasks
         a_com = com_acc_des + P.kp_com * (com_des - c) + P.kd_com * (com_vel_des - cd)
         b_task[r_lin] = a_com - self._g
-        b_task[r_h] = hdot_des - P.k_ang_momentum * np.asarray(L)
+        # Hdot_cmd = Hdot_des + k (H_des - H): tracks the planned momentum
+        b_task[r_h] = hdot_des + P.k_ang_momentum * (h_des - np.asarray(L))
         # upright pelvis / torso
         for frame, rows, kp, kd in ((self._pelvis, r_pel, P.kp_pelvis, P.kd_pelvis),
                                     (self._torso, r_tor, P.kp_torso, P.kd_torso)):
@@ -696,7 +714,9 @@ class WholeBodyController(LeafSystem):
         sol = self.solve(self._state_port.Eval(context), self._com_port.Eval(context),
                          self._comv_port.Eval(context), self._coma_port.Eval(context),
                          self._hdot_port.Eval(context), self._sched_port.Eval(context),
-                         self._swing_port.Eval(context))
+                         self._swing_port.Eval(context),
+                         self._h_port.Eval(context) if self._h_port.HasValue(context)
+                         else None)
         if sol.ok:
             self.solve_times.append(sol.solve_time)
             self.cpu_times.append(sol.cpu_time)
