@@ -2,10 +2,10 @@
 
 1. Records a closed-loop sequence of (t, com_state) at the MPC tick times from a
    LIPM simulation of the scenario (with its push).
-2. Replays it, for every horizon N and preview-step count, through
+2. Replays it, for every horizon N and preview-step count, first through
    (a) the fast tick: :class:`drake_dcm.tick.MpcTick` as the controller runs it
        (vectorised builder + persistent OSQP workspace), everything a tick does;
-   (b) the naive reference: the original per-sample builder
+   then, in a second pass over the same ticks, (b) the naive reference: the original per-sample builder
        (:func:`drake_dcm.mpc_problem._build_reference`) + the condensed QP of
        :mod:`drake_dcm.mpc_condensed`, a new MathematicalProgram solved with Drake's
        OsqpSolver, on the SAME TickData the fast tick built;
@@ -94,13 +94,17 @@ def _stats(us):
 
 
 def replay(s, times, states, naive: bool = True):
-    """Replay (t, com_state) through the fast tick and (optionally) the naive reference."""
+    """Replay (t, com_state) through the fast tick, then (optionally) the naive reference.
+
+    The two run in separate passes over the same ticks: interleaved, the naive
+    reference's solver threads and its memory traffic were measured to inflate the
+    fast tick's own time by about 35 %. The naive pass solves, for every tick, the
+    problem the fast tick was given (same arguments to the builder)."""
     from .mpc_condensed import CondensedDcmMpc
     from .mpc_problem import _build_reference
     from .tick import OK, MpcTick
     fast = MpcTick(s)
     b = fast.builder
-    ref_solver = CondensedDcmMpc(b.N, b.m, b.Tk, s.mpc.weights, b.mg) if naive else None
     seen = {}
     build = b.build
 
@@ -115,8 +119,8 @@ def replay(s, times, states, naive: bool = True):
     b.build = spy
     t_fast, t_cpu, t_naive, iters = [], [], [], []
     phases = {}
-    dev = dict(cop=0.0, hdot=0.0, hdot_cmd_Nm=0.0, footsteps=0.0)
-    over, fallbacks = 0, 0
+    record = []
+    fallbacks = 0
     for t, x in zip(times, states):
         t0, c0 = time.perf_counter(), time.thread_time()
         out = fast.step(float(t), x)
@@ -127,36 +131,42 @@ def replay(s, times, states, naive: bool = True):
             phases.setdefault(k, []).append(v)
         if out.status != OK:
             fallbacks += 1
-        if not naive:
-            continue
+        if naive:
+            sol = fast.last
+            record.append((seen["args"], out.status == OK, sol.psi[:, :, COP].copy(),
+                           sol.psi[:, :, HD].copy(), sol.slots.copy()))
+    res = dict(N=b.N, steps=b.m, horizon_s=float(b.offsets[-1]), ticks=len(t_fast),
+               fast_us=_stats(np.array(t_fast) * 1e6), fast_cpu_us=_stats(np.array(t_cpu) * 1e6),
+               phases_median_us={k: float(np.median(v) * 1e6) for k, v in phases.items()},
+               fast_iterations_median=float(np.median(iters)),
+               fast_iterations_max=int(np.max(iters)), fallbacks=fallbacks)
+    if not naive:
+        return res
+    ref_solver = CondensedDcmMpc(b.N, b.m, b.Tk, s.mpc.weights, b.mg)
+    dev = dict(cop=0.0, hdot=0.0, hdot_cmd_Nm=0.0, footsteps=0.0)
+    over = 0
+    for args, ok, cop, hd, slots in record:
         t0 = time.perf_counter()
-        d = _build_reference(b, *seen["args"])
+        d = _build_reference(b, *args)
         ref = ref_solver.solve(d)
         t_naive.append(time.perf_counter() - t0)
-        if out.status != OK or not ref.ok:
+        if not ok or not ref.ok:
             continue
-        sol = fast.last
-        e_cop = float(np.abs(sol.psi[:, :, COP] - ref.psi[:, :, COP]).max())
-        e_hd = float(np.abs(sol.psi[:, :, HD] - ref.psi[:, :, HD]).max())
-        e_cmd = float(np.abs(sol.psi[:, 1, HD] - ref.psi[:, 1, HD]).max()) * b.mg
+        e_cop = float(np.abs(cop - ref.psi[:, :, COP]).max())
+        e_hd = float(np.abs(hd - ref.psi[:, :, HD]).max())
+        e_cmd = float(np.abs(hd[:, 1] - ref.psi[:, 1, HD]).max()) * b.mg
         used = d.slot_step >= 0
-        e_p = float(np.abs(sol.slots[used] - ref.slots[used]).max()) if used.any() else 0.0
+        e_p = float(np.abs(slots[used] - ref.slots[used]).max()) if used.any() else 0.0
         dev["cop"] = max(dev["cop"], e_cop)
         dev["hdot"] = max(dev["hdot"], e_hd)
         dev["hdot_cmd_Nm"] = max(dev["hdot_cmd_Nm"], e_cmd)
         dev["footsteps"] = max(dev["footsteps"], e_p)
         if max(e_cop, e_hd, e_p) > TOLERANCE:
             over += 1
-    res = dict(N=b.N, steps=b.m, horizon_s=float(b.offsets[-1]), ticks=len(t_fast),
-               fast_us=_stats(np.array(t_fast) * 1e6), fast_cpu_us=_stats(np.array(t_cpu) * 1e6),
-               phases_median_us={k: float(np.median(v) * 1e6) for k, v in phases.items()},
-               fast_iterations_median=float(np.median(iters)),
-               fast_iterations_max=int(np.max(iters)), fallbacks=fallbacks)
-    if naive:
-        res["naive_us"] = _stats(np.array(t_naive) * 1e6)
-        res["speedup_median"] = res["naive_us"]["median"] / res["fast_us"]["median"]
-        res["max_deviation"] = dev
-        res["ticks_over_tolerance"] = over
+    res["naive_us"] = _stats(np.array(t_naive) * 1e6)
+    res["speedup_median"] = res["naive_us"]["median"] / res["fast_us"]["median"]
+    res["max_deviation"] = dev
+    res["ticks_over_tolerance"] = over
     return res
 
 

@@ -12,6 +12,8 @@ from __future__ import annotations
 
 import dataclasses as dc
 
+import math
+
 import numpy as np
 
 from .scenario import Scenario
@@ -167,23 +169,45 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
 
 def distance_outside(polygon: np.ndarray, p) -> float:
     """Distance from p to a convex CCW polygon (0 inside)."""
-    return float(np.linalg.norm(np.asarray(p)[:2] - project_to_polygon(polygon, p)))
+    q = project_to_polygon(polygon, p)
+    return math.hypot(float(p[0]) - q[0], float(p[1]) - q[1])
+
+
+def depth_inside(polygon: np.ndarray, p) -> float:
+    """Signed distance from p to the nearest edge line of a convex CCW polygon:
+    positive inside (how far p could move before leaving), <= 0 outside."""
+    px, py = float(p[0]), float(p[1])
+    pts = polygon.tolist()
+    n = len(pts)
+    depth = math.inf
+    for i in range(n):
+        ax, ay = pts[i]
+        bx, by = pts[(i + 1) % n]
+        ex, ey = bx - ax, by - ay
+        depth = min(depth, (ex * (py - ay) - ey * (px - ax)) / max(math.hypot(ex, ey), 1e-18))
+    return depth
 
 
 def project_to_polygon(polygon: np.ndarray, p) -> np.ndarray:
-    """Closest point of a convex CCW polygon to p (p itself when inside)."""
-    p = np.asarray(p, dtype=float)[:2]
-    n = len(polygon)
+    """Closest point of a convex CCW polygon to p (p itself when inside).
+
+    Plain float arithmetic: the polygons have 4-8 vertices and the plant calls this
+    twice per millisecond step, where per-vertex numpy calls cost ten times more."""
+    px, py = float(p[0]), float(p[1])
+    pts = polygon.tolist()
+    n = len(pts)
     inside = True
-    best, best_d = p, np.inf
+    best, best_d = (px, py), math.inf
     for i in range(n):
-        a, b = polygon[i], polygon[(i + 1) % n]
-        e = b - a
-        if e[0] * (p[1] - a[1]) - e[1] * (p[0] - a[0]) < 0:
+        ax, ay = pts[i]
+        bx, by = pts[(i + 1) % n]
+        ex, ey = bx - ax, by - ay
+        rx, ry = px - ax, py - ay
+        if ex * ry - ey * rx < 0:
             inside = False
-        s = np.clip(np.dot(p - a, e) / max(np.dot(e, e), 1e-18), 0.0, 1.0)
-        q = a + s * e
-        d = np.dot(p - q, p - q)
+        s = min(1.0, max(0.0, (rx * ex + ry * ey) / max(ex * ex + ey * ey, 1e-18)))
+        qx, qy = ax + s * ex, ay + s * ey
+        d = (px - qx) ** 2 + (py - qy) ** 2
         if d < best_d:
-            best, best_d = q, d
-    return p.copy() if inside else best
+            best, best_d = (qx, qy), d
+    return np.array([px, py] if inside else best)

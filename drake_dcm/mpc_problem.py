@@ -173,6 +173,16 @@ class ProblemBuilder:
             h = self.height
             mid = self.offsets[:-1] + 0.5 * self.Tk
             self._discrete_cache = discretize(self.Tk, h.omega(mid), h.omega_dot(mid), h.zdd(mid), h.g)
+        self._dcm_matrix = None
+        if self._discrete_cache is not None:
+            self._dcm_matrix = self._dcm_reference(*self._discrete_cache, self.Tk, np.eye(self.N + 1))
+        self._slot_cache = {}
+        self._half = np.asarray(plan.foot_half, dtype=float)[None, :]
+        self._ax2 = np.arange(2)[None, :]
+        r = self.s.robot
+        self._hd_max = (r.hdot_max / self.mg) if self.cmp_on else 0.0
+        self._h_max = (r.h_max / self.mg) if self.cmp_on else 0.0
+        self._hard = self.s.mpc.terminal == "hard"
 
     def _weights(self, times):
         """Per-foothold CoP-reference weights (len(times), n_footholds) and the phase index."""
@@ -185,13 +195,62 @@ class ProblemBuilder:
         s = np.where(degenerate, 1.0, s)[:, None]
         return (1.0 - s) * self._ph_from[ph] + s * self._ph_to[ph], ph
 
+    @staticmethod
+    def _dcm_reference(Ad, Bd, Tk, R):
+        """The backward DCM recursion of eq. (4), exact for a piecewise-linear CoP
+        reference, xi_k = (xi_{k+1} + b_k) / E_k with xi_N = R_N, for every column of
+        R ((N+1, c), the reference at samples 0..N); returns samples 1..N, (N, c).
+
+        Closed form: with C_k = prod_{i>=k} 1/E_i, xi_k = C_k (R_N + sum_{j>=k} b_j / C_{j+1})."""
+        N = Tk.size
+        E = Ad[:, 0, 0]
+        F = -Bd[:, 0, 1]
+        b = R[:-1] * (E - 1.0)[:, None] + ((R[1:] - R[:-1]) / Tk[:, None]) * F[:, None]
+        C = np.ones(N + 1)
+        C[:-1] = np.cumprod((1.0 / E)[::-1])[::-1]
+        S = np.zeros((N, R.shape[1]))
+        S[:-1] = np.cumsum((b[1:] / C[2:, None])[::-1], axis=0)[::-1]
+        return C[1:, None] * (R[N] + S)
+
+    def _slot_tables(self, landed: int):
+        """Everything of a tick that depends only on how many footsteps have landed."""
+        hit = self._slot_cache.get(landed)
+        if hit is not None:
+            return hit
+        plan, m, nf = self.plan, self.m, self._nf
+        steps = landed + np.arange(m)
+        used = steps < plan.n_steps
+        slot_step = np.where(used, steps, -1)
+        slot_of = np.full(nf, FREE, dtype=int)
+        slot_of[2 + steps[used]] = np.nonzero(used)[0]
+        slot_nominal = np.zeros((m, 2))
+        slot_nominal[used] = plan.nominal[2 + steps[used]]
+        is_slot = slot_of >= 0
+        reach_prev_slot = np.full(m, FREE, dtype=int)
+        reach_lo = np.full((m, 2), -np.inf)
+        reach_hi = np.full((m, 2), np.inf)
+        iu = np.nonzero(used)[0]
+        j = slot_step[iu]
+        prev = self._step_prev[j]
+        reach_prev_slot[iu] = slot_of[prev]
+        reach_lo[iu] = self._step_reach_lo[j]
+        reach_hi[iu] = self._step_reach_hi[j]
+        hit = dict(used=used, slot_step=slot_step, slot_of=slot_of, slot_nominal=slot_nominal,
+                   is_slot=is_slot, fixed_idx=np.nonzero(~is_slot)[0],
+                   slot_idx=np.nonzero(is_slot)[0], slot_cols=slot_of[is_slot],
+                   reach_prev_slot=reach_prev_slot, reach_lo=reach_lo, reach_hi=reach_hi,
+                   iu=iu, prev=prev, prev_fixed=(slot_of[prev] < 0)[:, None],
+                   td=plan.touchdown[j], fixed_steps=2 + steps[used])
+        self._slot_cache[landed] = hit
+        return hit
+
     def build(self, t: float, psi0: np.ndarray, footholds: np.ndarray,
               estimate: np.ndarray | None = None) -> TickData:
         """``footholds`` (n, 2): current positions (landed ones are final); ``estimate``
         the latest solution's positions, used to order the feet in DSP bounds.
 
         Vectorised over the samples; equal (to round-off) to :func:`_build_reference`."""
-        plan, N, m = self.plan, self.N, self.m
+        N, m = self.N, self.m
         footholds = np.asarray(footholds, dtype=float)
         times = t + self.offsets
         if self._discrete_cache is not None:
@@ -200,82 +259,51 @@ class ProblemBuilder:
             mid = times[:-1] + 0.5 * self.Tk
             h = self.height
             Ad, Bd = discretize(self.Tk, h.omega(mid), h.omega_dot(mid), h.zdd(mid), h.g)
-        landed = self.touchdowns_before(t)
-        nf = self._nf
-        steps = landed + np.arange(m)
-        used = steps < plan.n_steps
-        slot_step = np.where(used, steps, -1)
-        slot_of = np.full(nf, FREE, dtype=int)
-        slot_of[2 + steps[used]] = np.nonzero(used)[0]
-        slot_nominal = np.zeros((m, 2))
-        slot_nominal[used] = plan.nominal[2 + steps[used]]
+        T = self._slot_tables(self.touchdowns_before(t))
+        used, slot_of = T["used"], T["slot_of"]
         slot_fixed = np.zeros((m, 2))
-        slot_fixed[used] = np.nan if self.steps_on else footholds[2 + steps[used]]
+        slot_fixed[used] = np.nan if self.steps_on else footholds[T["fixed_steps"]]
         est = footholds if estimate is None else np.asarray(estimate, dtype=float)
-        is_slot = slot_of >= 0
         # CoP reference: r0 = weights of the fixed footholds . positions, Rw = slot weights.
         W, ph = self._weights(times)
-        r0 = W[:, ~is_slot] @ footholds[~is_slot]
-        Rw = np.zeros((N + 1, m))
-        Rw[:, slot_of[is_slot]] = W[:, is_slot]
-        # DCM reference: the backward recursion xr_k = (xr_{k+1} + b_k) / E_k, xr_N = r_N,
-        # solved in closed form: with C_k = prod_{i>=k} 1/E_i, xr_k = C_k (xr_N + sum_{j>=k} b_j / C_{j+1}).
-        E = Ad[:, 0, 0]
-        F = -Bd[:, 0, 1]
-        Tk = self.Tk
-        b_r = r0[:-1] * (E - 1.0)[:, None] + ((r0[1:] - r0[:-1]) / Tk[:, None]) * F[:, None]
-        b_R = Rw[:-1] * (E - 1.0)[:, None] + ((Rw[1:] - Rw[:-1]) / Tk[:, None]) * F[:, None]
-        C = np.ones(N + 1)
-        C[:-1] = np.cumprod((1.0 / E)[::-1])[::-1]
-        Sr = np.zeros((N, 2)); SR = np.zeros((N, m))
-        Sr[:-1] = np.cumsum((b_r[1:] / C[2:, None])[::-1], axis=0)[::-1]
-        SR[:-1] = np.cumsum((b_R[1:] / C[2:, None])[::-1], axis=0)[::-1]
-        xr = C[1:, None] * (r0[N] + Sr)
-        Xr = C[1:, None] * (Rw[N] + SR)
+        R = np.zeros((N + 1, 2 + m))
+        R[:, :2] = W[:, T["fixed_idx"]] @ footholds[T["fixed_idx"]]
+        R[:, 2 + T["slot_cols"]] = W[:, T["slot_idx"]]
+        # DCM reference (eq. 4) of r0 and of every slot's weights at once; a constant
+        # matrix when the height is constant.
+        if self._dcm_matrix is not None:
+            X = self._dcm_matrix @ R
+        else:
+            X = self._dcm_reference(Ad, Bd, self.Tk, R)
         # Support bounds per axis at samples 1..N (the lower / upper foot of the support).
         sup = self._ph_sup[ph[1:]]                       # (N, 2) foothold indices
-        half = plan.foot_half
-        lo = np.empty((N, 2)); hi = np.empty((N, 2))
-        lo_slot = np.empty((N, 2), dtype=int); hi_slot = np.empty((N, 2), dtype=int)
-        for ax in range(2):
-            e0, e1 = est[sup[:, 0], ax], est[sup[:, 1], ax]
-            f_lo = np.where(e0 <= e1, sup[:, 0], sup[:, 1])
-            f_hi = np.where(e0 >= e1, sup[:, 0], sup[:, 1])
-            for f, bound, slots, sign in ((f_lo, lo, lo_slot, -1.0), (f_hi, hi, hi_slot, 1.0)):
-                sf = slot_of[f]
-                slots[:, ax] = sf
-                bound[:, ax] = np.where(sf >= 0, sign * half[ax], sign * half[ax] + footholds[f, ax])
-        K = self.K
-        hull = hull_rows(sup[:K], est, footholds, slot_of, half, m)
-        sl = self.sl
-        reach_prev_slot = np.full(m, FREE, dtype=int)
+        half = self._half
+        e0, e1 = est[sup[:, 0]], est[sup[:, 1]]          # (N, 2) per axis
+        a, b = sup[:, :1], sup[:, 1:]
+        f_lo = np.where(e0 <= e1, a, b)
+        f_hi = np.where(e0 >= e1, a, b)
+        lo_slot, hi_slot = slot_of[f_lo], slot_of[f_hi]
+        lo = np.where(lo_slot >= 0, -half, footholds[f_lo, self._ax2] - half)
+        hi = np.where(hi_slot >= 0, half, footholds[f_hi, self._ax2] + half)
+        hull = hull_rows(sup[:self.K], est, footholds, slot_of, self.plan.foot_half, m)
         reach_prev = np.zeros((m, 2))
-        reach_lo = np.full((m, 2), -np.inf)
-        reach_hi = np.full((m, 2), np.inf)
         touchdown_k = np.full(m, -1, dtype=int)
-        iu = np.nonzero(used)[0]
+        iu = T["iu"]
         if iu.size:
-            j = slot_step[iu]
-            prev = self._step_prev[j]
-            ps = slot_of[prev]
-            reach_prev_slot[iu] = ps
-            reach_prev[iu] = np.where((ps >= 0)[:, None], 0.0, footholds[prev])
-            reach_lo[iu] = self._step_reach_lo[j]
-            reach_hi[iu] = self._step_reach_hi[j]
-            td = plan.touchdown[j]
-            inside = td <= times[-1]
-            k = np.maximum(1, np.argmin(np.abs(times[None, :] - td[:, None]), axis=1))
-            touchdown_k[iu] = np.where(inside, k, -1)
-        r = self.s.robot
+            reach_prev[iu] = np.where(T["prev_fixed"], footholds[T["prev"]], 0.0)
+            td = T["td"]
+            # nearest sample to each touchdown (ties to the earlier one), at least 1
+            k = np.clip(np.searchsorted(times, td), 1, N)
+            k = np.where(np.abs(times[k - 1] - td) <= np.abs(times[k] - td), k - 1, k)
+            touchdown_k[iu] = np.where(td <= times[-1], np.maximum(k, 1), -1)
         return TickData(
             t=t, Tk=self.Tk, times=times, Ad=Ad, Bd=Bd, psi0=np.asarray(psi0, dtype=float),
-            slot_step=slot_step, slot_fixed=slot_fixed, slot_nominal=slot_nominal,
-            r0=r0, Rw=Rw, xr0=xr, Xw=Xr, lo=lo, lo_slot=lo_slot, hi=hi, hi_slot=hi_slot,
-            reach_prev_slot=reach_prev_slot, reach_prev=reach_prev, reach_lo=reach_lo,
-            reach_hi=reach_hi, touchdown_k=touchdown_k, com_distance=sl.com_distance,
-            hd_max=(r.hdot_max / self.mg) if self.cmp_on else 0.0,
-            h_max=(r.h_max / self.mg) if self.cmp_on else 0.0,
-            hard_terminal=self.s.mpc.terminal == "hard",
+            slot_step=T["slot_step"], slot_fixed=slot_fixed, slot_nominal=T["slot_nominal"],
+            r0=R[:, :2], Rw=R[:, 2:], xr0=X[:, :2], Xw=X[:, 2:], lo=lo, lo_slot=lo_slot, hi=hi,
+            hi_slot=hi_slot, reach_prev_slot=T["reach_prev_slot"], reach_prev=reach_prev,
+            reach_lo=T["reach_lo"], reach_hi=T["reach_hi"], touchdown_k=touchdown_k,
+            com_distance=self.sl.com_distance, hd_max=self._hd_max, h_max=self._h_max,
+            hard_terminal=self._hard,
             hull_n=hull[0], hull_w=hull[1], hull_lo=hull[2], hull_hi=hull[3])
 
 

@@ -52,7 +52,7 @@ def case_scenario(s, case: Case):
         push=dc.replace(s.push, force=[float(v) for v in case.force * d], start=case.start)))
 
 
-def run_case(s, model: str, case: Case) -> dict:
+def run_case(s, model: str, case: Case, early_stop: bool = True) -> dict:
     """One closed-loop simulation -> its verdict (runs in a worker)."""
     sc = case_scenario(s, case)
     t0 = time.perf_counter()
@@ -60,11 +60,9 @@ def run_case(s, model: str, case: Case) -> dict:
         from .diagrams.humanoid_sim import run_humanoid_verdict
         recovered, fell_at = run_humanoid_verdict(sc)
     else:
-        from .diagrams.lipm import run_lipm
-        from .results import make_log, summarize
-        run = run_lipm(sc)
-        summary = summarize(make_log(run), run["plan"], sc)
-        recovered, fell_at = summary["recovered"], summary["fell_at"]
+        from .diagrams.lipm import run_lipm_verdict
+        v = run_lipm_verdict(sc, early_stop=early_stop)
+        recovered, fell_at = v["recovered"], v["fell_at"]
     return dict(mode=case.mode, direction=case.direction, start=case.start, force=case.force,
                 recovered=bool(recovered), fell_at=fell_at, wall_s=time.perf_counter() - t0)
 
@@ -162,12 +160,13 @@ def capturability_limit(s, case: Case) -> float | None:
 # ------------------------------------------------------------------ the sweep
 class Sweep:
     def __init__(self, s, model, modes, directions, starts, tol, max_force, out, runner,
-                 done=None, progress=True):
+                 done=None, progress=True, early_stop=True):
         self.s, self.model, self.modes, self.directions = s, model, modes, directions
         self.starts, self.tol, self.max_force = starts, tol, max_force
         self.out, self.runner = out, runner
         self.done: dict[str, dict] = dict(done or {})
         self.progress = progress
+        self.early_stop = early_stop
         self.limits = {}
         for m in modes:
             for dname in directions:
@@ -180,7 +179,8 @@ class Sweep:
         if not todo:
             return
         from tqdm import tqdm
-        futures = {self.runner.submit(run_case, self.s, self.model, c): c for c in todo}
+        extra = () if self.early_stop else (False,)
+        futures = {self.runner.submit(run_case, self.s, self.model, c, *extra): c for c in todo}
         bar = tqdm(total=len(todo), desc=desc, disable=not self.progress, leave=False)
         try:
             for fut in self.runner.as_completed(list(futures)):
@@ -333,7 +333,7 @@ def cmd_sweep(args) -> int:
         raise UserError(str(e))
     out = args.out or args.resume
     sweep = Sweep(s, args.model, modes, directions, starts, args.tol, args.max_force, out, runner,
-                  done=done, progress=not args.json)
+                  done=done, progress=not args.json, early_stop=not args.no_early_stop)
     t0 = time.perf_counter()
     try:
         table = sweep.search()
@@ -367,5 +367,8 @@ def add_parser(sub):
     p.add_argument("--plot", help="bar chart (.png)")
     p.add_argument("--workers", type=int, help="local worker processes (default: all cores)")
     p.add_argument("--dask", help="address of a Dask distributed scheduler")
+    p.add_argument("--no-early-stop", action="store_true",
+                   help="run every LIPM case to the end (default: stop once captured in the "
+                        "final stance, same verdict)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_sweep)

@@ -116,3 +116,21 @@ def test_dask_local_cluster_gives_the_local_table(scenario):
         remote = sweep(sw.DaskRunner(c.scheduler_address))
     assert remote == local
     assert local["cop+steps+cmp"]["left"][f"{s.push.start:.3f}"]["max_force_N"] >= 300.0
+
+
+def test_early_capture_stop_gives_the_full_run_verdict(scenario):
+    """The sweep's lean run stops once the DCM is inside the final support polygon; on
+    cases at the edge of recovery it must give the verdict of the run to the end."""
+    from drake_dcm.diagrams.lipm import run_lipm_verdict
+    cases = [("cop+steps+cmp", "fwd", 600.0), ("cop+steps+cmp", "fwd", 700.0),
+             ("cop", "left", 240.0), ("cop+cmp", "right", 350.0)]
+    early_stops, falls = 0, 0
+    for mode, d, f in cases:
+        sc = sw.case_scenario(scenario, sw.Case(mode, d, scenario.push.start, f))
+        a, b = run_lipm_verdict(sc, early_stop=True), run_lipm_verdict(sc, early_stop=False)
+        assert (a["recovered"], a["fell_at"]) == (b["recovered"], b["fell_at"]), (mode, d, f, a, b)
+        early_stops += a["stopped_early"]
+        falls += a["fell_at"] is not None
+        if a["stopped_early"]:
+            assert a["t_end"] < b["t_end"] - 1.0
+    assert early_stops >= 2 and falls >= 1
