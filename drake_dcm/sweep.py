@@ -58,7 +58,7 @@ def run_case(s, model: str, case: Case, early_stop: bool = True) -> dict:
     t0 = time.perf_counter()
     if model == "humanoid":
         from .diagrams.humanoid_sim import run_humanoid_verdict
-        recovered, fell_at = run_humanoid_verdict(sc)
+        recovered, fell_at = run_humanoid_verdict(sc, early_stop=early_stop)
     else:
         from .diagrams.lipm import run_lipm_verdict
         v = run_lipm_verdict(sc, early_stop=early_stop)

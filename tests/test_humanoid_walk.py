@@ -63,3 +63,26 @@ def test_verdict_lean_matches_full_run():
     assert ok and out == 0.0 and speed == 0.0
     ok, out, _ = captured(plan, [0.6, 0.1, 0.0], [0.6, -0.1, 0.0], [0.8, 0.0], [0.0, 0.0])
     assert not ok and out > 0.05
+
+
+def test_early_capture_stop_matches_the_full_verdict():
+    """The sweep's early stop (captured in the final stance) on the pushed walk: same
+    verdict as the run to the end, reached before the end."""
+    from drake_dcm.diagrams import humanoid_sim as hs
+    s = _short(push=True)
+    s.sim.settle_time = 1.0
+    stops = []
+    real = hs._simulate
+
+    def spy(*a, **k):
+        out = real(*a, **k)
+        stops.append(out[0].get_time())
+        return out
+    hs._simulate = spy
+    try:
+        early = hs.run_humanoid_verdict(s, early_stop=True)
+        full = hs.run_humanoid_verdict(s, early_stop=False)
+    finally:
+        hs._simulate = real
+    assert early == full == (True, None)
+    assert stops[0] < stops[1] - 1.0, stops

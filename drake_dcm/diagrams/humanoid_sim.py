@@ -56,7 +56,7 @@ from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
 from pydrake.systems.primitives import LogVectorOutput
 
 from .. import robot
-from ..gait import FootstepPlan, convex_hull, distance_outside, foot_corners
+from ..gait import FootstepPlan, convex_hull, depth_inside, distance_outside, foot_corners
 from ..height import HeightPlan
 from ..scenario import Scenario
 from ..systems.dcm_mpc import DcmMpcController
@@ -522,9 +522,23 @@ def captured(plan, left_sole, right_sole, dcm, com_vel) -> tuple[bool, float, fl
     return bool(dcm_out <= CAPTURE_TOLERANCE and speed <= CAPTURE_SPEED), dcm_out, speed
 
 
-def _simulate(diagram, parts, t_end=None, html=None, meshcat=None):
+def _measured_capture(parts, pctx, t):
+    """(DCM, CoM velocity, the soles' support polygon) measured on the plant at t (the
+    polygon as :func:`captured` forms it)."""
+    plant = parts["plant"]
+    c = plant.CalcCenterOfMassPositionInWorld(pctx)
+    cd = plant.CalcCenterOfMassTranslationalVelocityInWorld(pctx)
+    w = float(parts["height"].omega(t))
+    soles = [f.CalcPoseInWorld(pctx).translation()[:2] for f in robot.foot_frames(plant)]
+    poly = convex_hull(np.concatenate([foot_corners(f, parts["plan"].foot_half) for f in soles]))
+    return (c + cd / w)[:2], cd, poly
+
+
+def _simulate(diagram, parts, t_end=None, html=None, meshcat=None, early_capture=False):
     """Initialize, run to the end of the plan plus the settle time (or ``t_end``),
-    stopping at a fall. Returns (context, fell_at, wall time, t_stop)."""
+    stopping at a fall, or (``early_capture``) once captured in the final stance by the
+    rule of :func:`drake_dcm.diagrams.lipm.run_lipm_verdict`, on the measured DCM and
+    soles. Returns (context, fell_at, wall time, t_stop); parts["captured_at"]."""
     s_run, plant, plan = parts["scenario"], parts["plant"], parts["plan"]
     sim = Simulator(diagram)
     ctx = sim.get_mutable_context()
@@ -533,11 +547,22 @@ def _simulate(diagram, parts, t_end=None, html=None, meshcat=None):
     pelvis = plant.GetBodyByName(robot.PELVIS_BODY)
     torso = plant.GetBodyByName(robot.TORSO_BODY)
     fell_at = [None]
+    from .lipm import CAPTURE_DELAY, CAPTURE_DEPTH
+    check = dict(next=(plan.touchdown[-1] if plan.n_steps else 0.0) + CAPTURE_DELAY)
+    parts["captured_at"] = None
+    period = s_run.mpc.period
 
     def monitor(root):
         if _fallen(plant, pctx, pelvis, torso):
             fell_at[0] = root.get_time()
             return EventStatus.ReachedTermination(diagram, "fell")
+        t = root.get_time()
+        if early_capture and t >= check["next"] - 1e-12:
+            check["next"] = t + period
+            dcm, _, poly = _measured_capture(parts, pctx, t)
+            if depth_inside(poly, dcm) >= CAPTURE_DEPTH:
+                parts["captured_at"] = t
+                return EventStatus.ReachedTermination(diagram, "captured")
         return EventStatus.Succeeded()
 
     sim.set_monitor(monitor)
@@ -558,17 +583,20 @@ def _simulate(diagram, parts, t_end=None, html=None, meshcat=None):
     return ctx, fell_at[0], wall, t_stop
 
 
-def run_humanoid_verdict(s: Scenario, options: HumanoidOptions | None = None
-                         ) -> tuple[bool, float | None]:
+def run_humanoid_verdict(s: Scenario, options: HumanoidOptions | None = None,
+                         early_stop: bool = False) -> tuple[bool, float | None]:
     """(recovered, fell_at) of one humanoid run, lean (no Meshcat, no loggers):
     the ``drake-dcm sweep --model humanoid`` back end. Recovered = did not fall,
     reached the end of the plan plus the settle time, and ends captured
-    (:func:`captured`)."""
+    (:func:`captured`); with ``early_stop``, or captured in the final stance before
+    (see :func:`_simulate`)."""
     opt = dataclasses.replace(options or HumanoidOptions(), lean=True)
     diagram, parts = build_humanoid(s, None, opt)
-    ctx, fell_at, _, t_stop = _simulate(diagram, parts)
+    ctx, fell_at, _, t_stop = _simulate(diagram, parts, early_capture=early_stop)
     if fell_at is not None:
         return False, float(fell_at)
+    if parts["captured_at"] is not None:
+        return True, None
     if ctx.get_time() < t_stop - 1e-6:
         return False, None
     plant = parts["plant"]

@@ -322,6 +322,31 @@ class _ValidatingSystem(LeafSystem):
     def _optional(self, port, context, default):
         return port.Eval(context) if port.HasValue(context) else default
 
+    # Shared by the two decoders: their memories carry ``key`` (the message last seen),
+    # ``counts`` and ``last_valid_time``; subclasses provide ``_msg_port`` and ``_accept``.
+    def _on_init(self, context, state):
+        mem = dataclasses.replace(self._mem(context), last_valid_time=context.get_time())
+        state.get_mutable_abstract_state(0).set_value(mem)
+
+    def _ignored(self, mem, rej) -> bool:
+        """A rejection that is not counted (default: none)."""
+        return False
+
+    def _receive(self, context, mem, t):
+        """The memory after the message on the input port, each message handled once:
+        accepted by ``_accept``, or its rejection counted by kind."""
+        key, payload = _unwrap(self._msg_port.Eval(context)) \
+            if self._msg_port.HasValue(context) else (None, None)
+        if key is None or key == mem.key:
+            return mem
+        mem = dataclasses.replace(mem, key=key)
+        try:
+            return self._accept(mem, payload, t)
+        except _Rejected as rej:
+            if self._ignored(mem, rej):
+                return mem
+            return dataclasses.replace(mem, counts=self._count(mem.counts, rej, t))
+
 
 # ---------------------------------------------------------------------------------
 # controller side: state decoder with watchdog
@@ -417,23 +442,14 @@ class RobotStateDecoder(_ValidatingSystem):
                             wrenches=np.zeros(12))
 
     # -- events ---------------------------------------------------------------------
-    def _on_init(self, context, state):
-        mem = dataclasses.replace(self._mem(context), last_valid_time=context.get_time())
-        state.get_mutable_abstract_state(0).set_value(mem)
+    def _ignored(self, mem, rej) -> bool:
+        # the preloaded first message arrives once more through the subscriber
+        return (rej.kind == "duplicate" and mem.preloaded_seq is not None
+                and mem.seq == mem.preloaded_seq)
 
     def _on_tick(self, context, state):
         t = context.get_time()
-        mem = self._mem(context)
-        key, payload = _unwrap(self._msg_port.Eval(context)) \
-            if self._msg_port.HasValue(context) else (None, None)
-        if key is not None and key != mem.key:
-            mem = dataclasses.replace(mem, key=key)
-            try:
-                mem = self._accept(mem, payload, t)
-            except _Rejected as rej:
-                if not (rej.kind == "duplicate" and mem.preloaded_seq is not None
-                        and mem.seq == mem.preloaded_seq):   # the preloaded message
-                    mem = dataclasses.replace(mem, counts=self._count(mem.counts, rej, t))
+        mem = self._receive(context, self._mem(context), t)
         rearm_in = float(self._optional(self._rearm_port, context, [0.0])[0])
         if rearm_in > 0.5 >= mem.rearm_prev:
             mem = self._rearmed(mem, t)
@@ -840,22 +856,11 @@ class RobotCommandDecoder(_ValidatingSystem):
         self.DeclareVectorOutputPort("command_latency", 1, self._calc_latency,
                                      stt)
 
-    def _on_init(self, context, state):
-        mem = dataclasses.replace(self._mem(context), last_valid_time=context.get_time())
-        state.get_mutable_abstract_state(0).set_value(mem)
-
     def _on_tick(self, context, state):
-        t = context.get_time()
         mem = self._mem(context)
-        key, payload = _unwrap(self._msg_port.Eval(context)) \
-            if self._msg_port.HasValue(context) else (None, None)
-        if key is not None and key != mem.key:
-            mem = dataclasses.replace(mem, key=key)
-            try:
-                mem = self._accept(mem, payload, t)
-            except _Rejected as rej:
-                mem = dataclasses.replace(mem, counts=self._count(mem.counts, rej, t))
-            state.get_mutable_abstract_state(0).set_value(mem)
+        new = self._receive(context, mem, context.get_time())
+        if new is not mem:
+            state.get_mutable_abstract_state(0).set_value(new)
 
     def _accept(self, mem, payload, t):
         jm = self.jmap
