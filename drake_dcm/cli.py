@@ -91,8 +91,9 @@ def main(argv=None) -> int:
     sim.add_argument("--meshcat", action="store_true", help="humanoid: serve a live Meshcat")
     sim.add_argument("--html", help="humanoid: write the Meshcat replay as one HTML file")
     sim.set_defaults(func=cmd_simulate)
-    from . import bench as _bench, lcm_processes as _lcm, sweep as _sweep
+    from . import bench as _bench, compare_logs as _cmp, lcm_processes as _lcm, sweep as _sweep
     _sweep.add_parser(sub)
+    _cmp.add_parser(sub)
     _bench.add_parser(sub)
     _lcm.add_lcm_parsers(sub)
     try:

@@ -468,10 +468,19 @@ class SparseDcmMpc:
     COLD_EPS = 0.1         # tolerance factor of cold-started solves
 
     def __init__(self, N: int, m: int, Tk: np.ndarray, weights, mg: float, eps: float = 1e-5,
-                 backend: str = "osqp", max_iter: int = 400, shift_warm_start: bool = True,
+                 backend: str = "osqp", max_iter: int = 150, shift_warm_start: bool = True,
                  free_slots: bool = True):
         """``free_slots=False`` (step adjustment off): the slots are folded into the
-        constants (:func:`fold_fixed_slots`) and the QP has no slot columns."""
+        constants (:func:`fold_fixed_slots`) and the QP has no slot columns.
+
+        ``max_iter``: the real-time iteration cap (~45 us an iteration at N = 100). After
+        pushes near the recoverable limit the |H| budget rows stay active over many
+        samples and ADMM converges slowly (a cold OSQP did not converge in 20000
+        iterations on such a tick, an interior-point solver did); the cap bounds the
+        tick near 7 ms, the iterate is used when it passes ACCEPT_PRIM / ACCEPT_DUAL and
+        the next ticks continue from it. Measured on the sweep's bisection (3 cells):
+        400 -> 150 moved one max recovered force by one 5 N step and cut the time 40 %;
+        100 gave more fallback ticks (8 on a 320 N lateral push, against <= 5)."""
         if backend not in ("osqp", "drake"):
             raise ValueError(f"backend: must be osqp or drake, got {backend!r}")
         self.backend = backend

@@ -1,0 +1,38 @@
+"""drake-dcm compare-logs: CoM distance of two runs at the plan's touchdowns."""
+import json
+
+import numpy as np
+
+from drake_dcm.cli import main
+from drake_dcm.gait import FootstepPlan
+from drake_dcm.scenario import load_scenario
+
+
+def _log(path, shift):
+    t = np.linspace(0.0, 8.0, 801)
+    com = np.stack([0.2 * t, 0.0 * t, 0.8 + 0.0 * t], axis=1)
+    com[t >= 3.0, 0] += shift                     # the runs part after 3 s
+    np.savez(path, t=t, com=com)
+
+
+def test_distances_at_touchdowns(tmp_path, capsys):
+    a, b = tmp_path / "a.npz", tmp_path / "b.npz"
+    _log(a, 0.0)
+    _log(b, 0.015)
+    assert main(["compare-logs", str(a), str(b), "--scenario", "paper_fig2", "--json"]) == 0
+    r = json.loads(capsys.readouterr().out)
+    plan = FootstepPlan.from_scenario(load_scenario("paper_fig2"))
+    td = np.array(r["times_s"][:-1])
+    assert np.allclose(td, plan.touchdown)
+    d = np.array(r["distance_m"][:-1])
+    assert np.allclose(d[td < 3.0], 0.0) and np.allclose(d[td >= 3.0], 0.015)
+    assert abs(r["max_touchdown_distance_m"] - 0.015) < 1e-12
+
+
+def test_bad_log_is_a_one_line_error(tmp_path, capsys):
+    a, bad = tmp_path / "a.npz", tmp_path / "bad.npz"
+    _log(a, 0.0)
+    bad.write_text("not a log")
+    assert main(["compare-logs", str(a), str(bad)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "bad.npz" in err[0]
