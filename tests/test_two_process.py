@@ -7,8 +7,10 @@ adds it when missing: ``ip link set lo multicast on; ip route add 224.0.0.0/4 de
 robot-sim runs with ``--sync`` (it does not run ahead of the controller's clock) so a
 loaded CI machine that cannot run the controller in real time still gives a valid loop.
 """
+import contextlib
 import os
 import re
+import signal
 import shutil
 import subprocess
 import sys
@@ -54,8 +56,11 @@ def test_two_processes_over_udp(route, tmp_path):
                                                             "lcm-logger")
     logger = None
     if os.path.exists(logger_exe):
+        # its own session: the console script runs the binary as a child, which a plain
+        # terminate() of the script left running after the test
         logger = subprocess.Popen([logger_exe, f"--lcm-url={URL}", "--quiet", str(logfile)],
-                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                                  start_new_session=True)
     # rate 0.25: a loaded CI machine (2 shared cores) stalls a process for tens of ms;
     # at rate 1 such a stall is a real 20 ms state gap and trips the watchdog
     common = ["paper_comparison", "--lcm-url", URL, "--duration", "3.0", "--realtime-rate",
@@ -73,7 +78,8 @@ def test_two_processes_over_udp(route, tmp_path):
             if p.poll() is None:
                 p.kill()
         if logger is not None:
-            logger.terminate()
+            with contextlib.suppress(ProcessLookupError):
+                os.killpg(logger.pid, signal.SIGTERM)
             logger.wait(timeout=10)
     print(r_out, c_out, sep="\n")
     assert robot.returncode == 0 and ctl.returncode == 0, (r_out, c_out)
