@@ -575,8 +575,12 @@ class SparseDcmMpc:
     OSQP_SETTINGS = {}     # extra OSQP settings (tuning experiments)
 
     def settings(self):
+        # A fixed rho-adaptation interval: OSQP's default (0) derives it from the measured
+        # setup time, which would make the iterates, and a sweep's verdicts at the edge,
+        # depend on the machine's load.
         out = dict(eps_abs=self.eps, eps_rel=self.eps, max_iter=self.max_iter, polishing=False,
                    verbose=False, warm_starting=True, adaptive_rho=True,
+                   adaptive_rho_interval=25,
                    check_termination=self.CHECK_TERMINATION, scaling=self.OSQP_SCALING)
         out.update(self.OSQP_SETTINGS)
         return out
