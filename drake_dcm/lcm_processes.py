@@ -63,6 +63,9 @@ START_GRACE = 2.0              # s wall, controller: wait for the robot's clock 
 MAX_LEAD = 0.002               # s, the controller's clock may lead the newest robot state
 MAX_LAG = 0.005                # s, robot-sim --sync: max lead over the controller's clock
 SYNC_TIMEOUT = 1.0             # s wall, robot-sim --sync: stop waiting for a silent controller
+FALL_CHECK_PERIOD = 0.005      # s sim, robot-sim: how often the fall test runs
+MPC_TIME_LIMIT = 0.003         # s wall, controller: OSQP time limit of an MPC tick (a 10 ms
+                               # period also holds five 0.5 ms WBC solves)
 
 
 def _user_error(msg):
@@ -421,6 +424,10 @@ class ControllerProcess:
 
 def cmd_controller(args) -> int:
     s = _scenario(args)
+    if not args.mpc_time_limit >= 0.0:
+        raise _user_error(f"--mpc-time-limit: must be >= 0, got {args.mpc_time_limit}")
+    from .mpc import SparseDcmMpc
+    SparseDcmMpc.TIME_LIMIT = args.mpc_time_limit
     from .plot_log import METADATA_CHANNEL
     lcm, bridge = open_lcm(args.lcm_url, inbound=(STATE_CHANNEL, REARM_CHANNEL),
                            outbound=(COMMAND_CHANNEL, STATUS_CHANNEL, METADATA_CHANNEL))
@@ -475,10 +482,17 @@ class RobotSimProcess:
         pelvis = plant.GetBodyByName(robot.PELVIS_BODY)
         torso = plant.GetBodyByName(robot.TORSO_BODY)
         self.fell_at = None
+        check = dict(next=0.0)
 
         def monitor(root):
+            # every FALL_CHECK_PERIOD, not every plant step: at 1 kHz the pose queries
+            # cost about 0.1 s of CPU per simulated second
+            t = root.get_time()
+            if t < check["next"]:
+                return EventStatus.Succeeded()
+            check["next"] = t + FALL_CHECK_PERIOD - 1e-9
             if self.fell_at is None and _fallen(plant, self.pctx, pelvis, torso):
-                self.fell_at = root.get_time()
+                self.fell_at = t
                 return EventStatus.ReachedTermination(self.diagram, "fell")
             return EventStatus.Succeeded()
 
@@ -715,6 +729,8 @@ def add_lcm_parsers(sub):
     c.add_argument("--first-state-timeout", type=float, default=FIRST_STATE_TIMEOUT,
                    help="s (wall) to wait for the first robot state")
     c.add_argument("--log", help="write the controller-side log (.npz)")
+    c.add_argument("--mpc-time-limit", type=float, default=MPC_TIME_LIMIT,
+                   help="s, wall-clock limit of one MPC solve (default 0.003; 0: none)")
     c.set_defaults(func=cmd_controller)
 
     r = sub.add_parser("robot-sim", help="simulate the humanoid behind the LCM robot driver")

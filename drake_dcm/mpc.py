@@ -465,6 +465,11 @@ class SparseDcmMpc:
     # DSP hull edges and eq. (15) would do every few ticks; finite bounds keep the types.
     LOOSE = 1e5
     CHECK_TERMINATION = 5
+    # Wall-clock limit of one OSQP solve (s; 0 = none, given to OSQP as its default 1e10).
+    # Off in simulation, where it would make the results depend on the machine's load;
+    # ``drake-dcm controller`` sets it (``--mpc-time-limit``) so that a hard tick cannot
+    # stall the real-time loop.
+    TIME_LIMIT = 0.0
     COLD_EPS = 0.1         # tolerance factor of cold-started solves
 
     def __init__(self, N: int, m: int, Tk: np.ndarray, weights, mg: float, eps: float = 1e-5,
@@ -580,7 +585,7 @@ class SparseDcmMpc:
         # depend on the machine's load.
         out = dict(eps_abs=self.eps, eps_rel=self.eps, max_iter=self.max_iter, polishing=False,
                    verbose=False, warm_starting=True, adaptive_rho=True,
-                   adaptive_rho_interval=25,
+                   adaptive_rho_interval=25, time_limit=float(self.TIME_LIMIT or 1e10),
                    check_termination=self.CHECK_TERMINATION, scaling=self.OSQP_SCALING)
         out.update(self.OSQP_SETTINGS)
         return out
@@ -630,7 +635,8 @@ class SparseDcmMpc:
         status = str(info.status)
         S = _osqp.SolverStatus
         good = info.status_val == S.OSQP_SOLVED
-        if info.status_val in (S.OSQP_SOLVED_INACCURATE, S.OSQP_MAX_ITER_REACHED):
+        if info.status_val in (S.OSQP_SOLVED_INACCURATE, S.OSQP_MAX_ITER_REACHED,
+                               S.OSQP_TIME_LIMIT_REACHED):
             # Real-time iteration cap: accept the iterate only when it is primal feasible
             # to ACCEPT_PRIM (m) and near-stationary (ACCEPT_DUAL); the warm start lets the
             # next ticks continue converging. Otherwise the tick falls back.

@@ -43,6 +43,7 @@ def test_bad_scenario_field(tmp_path, capsys, old, new, message):
     (["simulate", "paper_comparison", "--push", "1,x"], "--push"),
     (["simulate", "paper_comparison", "--mode", "ankle"], "--mode"),
     (["simulate", "paper_comparison", "--push-duration", "-1"], "push.duration"),
+    (["controller", "paper_comparison", "--mpc-time-limit", "-1"], "--mpc-time-limit"),
 ])
 def test_bad_options(capsys, argv, message):
     assert main(argv) == 2

@@ -123,3 +123,27 @@ def test_failed_solve_uses_previous_plan_shifted(comparison):
             assert np.all(np.isfinite(v))
     # The fallback continues the last plan: its CoP is that plan's CoP one and two ticks later.
     assert np.linalg.norm(outs[4].cop - outs[3].cop) < 0.02
+
+
+def test_time_limited_solves_never_leave_a_bad_command(monkeypatch):
+    """The real-time controller's OSQP time limit: a limit too short to converge makes
+    the ticks stop early; each is accepted or falls back, and the outputs stay finite."""
+    from drake_dcm.bench import configure, record_states
+    from drake_dcm.mpc import SparseDcmMpc
+    from drake_dcm.scenario import load_scenario
+    from drake_dcm.tick import FALLBACK, OK, MpcTick
+    s = configure(load_scenario("paper_comparison"), 30, 3)
+    s.sim.settle_time = 0.0
+    times, states = record_states(s)
+    tick = MpcTick(s)
+    tick.step(float(times[0]), states[0])            # the cold first solve, no limit
+    monkeypatch.setattr(SparseDcmMpc, "TIME_LIMIT", 1e-6)
+    tick.mpc.workspace.update_settings(time_limit=1e-6)
+    limited = 0
+    for t, x in zip(times[1:40], states[1:40]):
+        out = tick.step(float(t), x)
+        assert out.status in (OK, FALLBACK)
+        for v in (out.cop, out.cmp, out.hdot, out.dcm, out.footsteps):
+            assert np.all(np.isfinite(v))
+        limited += "time limit" in tick.mpc.last_info.status
+    assert limited > 0

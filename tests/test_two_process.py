@@ -89,12 +89,12 @@ def test_two_processes_over_udp(route, tmp_path):
     assert m, c_out
     t, dropped, rejected, trips, sent = (float(m[1]), int(m[2]), int(m[3]), int(m[4]),
                                          int(m[5]))
-    assert t == pytest.approx(3.0) and sent >= 2900
+    assert t == pytest.approx(3.0) and sent >= 1450        # ROBOT_COMMAND at 500 Hz
     assert rejected == 0 and trips == 0
     assert dropped < 150        # loopback UDP through the python lcm bridge: ~0
     m = re.search(r"robot-sim: t = ([\d.]+) s .*states sent (\d+).*commands received (\d+)",
                   r_out)
-    assert m and float(m[1]) == pytest.approx(3.0) and int(m[3]) > 2500, r_out
+    assert m and float(m[1]) == pytest.approx(3.0) and int(m[3]) > 1250, r_out
     if logger is not None and logfile.exists():
         png = tmp_path / "run.png"
         out = subprocess.run(cli + ["plot-log", str(logfile), "--plot", str(png)],

@@ -47,7 +47,10 @@ REARM_CHANNEL = "CONTROLLER_REARM"
 WATCHDOG_TIMEOUT = 0.02        # s, controller: no fresh robot state -> damping (latched)
 COMMAND_TIMEOUT = 0.05         # s, robot driver: no fresh command -> damping
 STATUS_PERIOD = 0.01           # s, CONTROLLER_STATUS at 100 Hz
-PUBLISH_PERIOD = 0.001         # s, ROBOT_STATE / ROBOT_COMMAND at 1 kHz
+PUBLISH_PERIOD = 0.001         # s, ROBOT_STATE at 1 kHz (robot-sim)
+# The controller decodes states and sends ROBOT_COMMAND at the WBC's rate (500 Hz): its
+# torques change no faster, and at 1 kHz the decoding and encoding were measured to cost
+# about 0.15 s of CPU per simulated second, which a real-time controller cannot spare.
 
 
 def _lcm(lcm):
@@ -78,7 +81,7 @@ def build_hardware(scenario, lcm=DEFAULT_LCM_URL, options: HumanoidOptions | Non
     io = add_robot_lcm_interface(
         b, plant, lcm, state_channel=STATE_CHANNEL, command_channel=COMMAND_CHANNEL,
         status_channel=STATUS_CHANNEL, timeout=watchdog_timeout,
-        publish_period=PUBLISH_PERIOD, status_period=STATUS_PERIOD,
+        publish_period=opt.wbc_period, status_period=STATUS_PERIOD,
         n_footsteps=plan.n_steps, add_interface_system=add_interface_system)
     ctl, cparts = add_walking_controller(b, s, plant, plan, height, opt, mpc_factory)
     b.Connect(io["plant_state"], ctl.GetInputPort("plant_state"))
