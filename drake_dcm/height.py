@@ -42,15 +42,27 @@ class HeightPlan:
             # Backward RK4 of the Riccati equation on a fine grid past the change.
             t_end = max(t_end or 0.0, self.t1) + 3.0
             self._t = np.arange(0.0, t_end + dt, dt)
-            w = np.empty_like(self._t)
-            w[-1] = math.sqrt(g / (self.z(self._t[-1]) - ground))
-            f = self._riccati
-            for i in range(len(self._t) - 1, 0, -1):
-                t, h = self._t[i], -dt
-                k1 = f(t, w[i]); k2 = f(t + h / 2, w[i] + h / 2 * k1)
-                k3 = f(t + h / 2, w[i] + h / 2 * k2); k4 = f(t + h, w[i] + h * k3)
-                w[i - 1] = w[i] + h / 6 * (k1 + 2 * k2 + 2 * k3 + k4)
-            self._w = w
+            # omega_dot = omega^2 - k(t): k at the grid and at the midpoints, evaluated
+            # once (vectorised); the steps themselves are plain float arithmetic.
+            kg = self.stiffness(self._t).tolist()
+            km = self.stiffness(self._t - 0.5 * dt).tolist()
+            n = len(self._t)
+            w = [0.0] * n
+            wi = math.sqrt(g / (float(self.z(self._t[-1])) - ground))
+            w[-1] = wi
+            h = -dt
+            for i in range(n - 1, 0, -1):
+                a, b, c = kg[i], km[i], kg[i - 1]          # at t, t + h/2, t + h
+                k1 = wi * wi - a
+                w2 = wi + 0.5 * h * k1
+                k2 = w2 * w2 - b
+                w3 = wi + 0.5 * h * k2
+                k3 = w3 * w3 - b
+                w4 = wi + h * k3
+                k4 = w4 * w4 - c
+                wi = wi + h / 6.0 * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
+                w[i - 1] = wi
+            self._w = np.array(w)
 
     @classmethod
     def from_scenario(cls, s: Scenario, plan: FootstepPlan) -> "HeightPlan":
