@@ -512,26 +512,29 @@ def make_humanoid_log(parts, L, wall, t_end, fell_at, t_stop) -> dict:
     )
 
 
+def soles_polygon(plan, left_sole, right_sole) -> np.ndarray:
+    """The support polygon of both soles (foot_half of the plan), counter-clockwise."""
+    return convex_hull(np.concatenate([foot_corners(np.asarray(f)[:2], plan.foot_half)
+                                       for f in (left_sole, right_sole)]))
+
+
 def captured(plan, left_sole, right_sole, dcm, com_vel) -> tuple[bool, float, float]:
     """The end-of-run verdict: (captured, DCM distance outside the two feet's support
     polygon (foot_half of the plan), horizontal CoM speed)."""
-    corners = np.concatenate([foot_corners(np.asarray(f)[:2], plan.foot_half)
-                              for f in (left_sole, right_sole)])
-    dcm_out = float(distance_outside(convex_hull(corners), np.asarray(dcm)[:2]))
+    dcm_out = float(distance_outside(soles_polygon(plan, left_sole, right_sole),
+                                     np.asarray(dcm)[:2]))
     speed = float(np.linalg.norm(np.asarray(com_vel)[:2]))
     return bool(dcm_out <= CAPTURE_TOLERANCE and speed <= CAPTURE_SPEED), dcm_out, speed
 
 
 def _measured_capture(parts, pctx, t):
-    """(DCM, CoM velocity, the soles' support polygon) measured on the plant at t (the
-    polygon as :func:`captured` forms it)."""
+    """(DCM, CoM velocity, [left sole, right sole] positions) measured on the plant at t."""
     plant = parts["plant"]
     c = plant.CalcCenterOfMassPositionInWorld(pctx)
     cd = plant.CalcCenterOfMassTranslationalVelocityInWorld(pctx)
     w = float(parts["height"].omega(t))
-    soles = [f.CalcPoseInWorld(pctx).translation()[:2] for f in robot.foot_frames(plant)]
-    poly = convex_hull(np.concatenate([foot_corners(f, parts["plan"].foot_half) for f in soles]))
-    return (c + cd / w)[:2], cd, poly
+    soles = [f.CalcPoseInWorld(pctx).translation() for f in robot.foot_frames(plant)]
+    return c + cd / w, cd, soles
 
 
 def _simulate(diagram, parts, t_end=None, html=None, meshcat=None, early_capture=False):
@@ -559,8 +562,8 @@ def _simulate(diagram, parts, t_end=None, html=None, meshcat=None, early_capture
         t = root.get_time()
         if early_capture and t >= check["next"] - 1e-12:
             check["next"] = t + period
-            dcm, _, poly = _measured_capture(parts, pctx, t)
-            if depth_inside(poly, dcm) >= CAPTURE_DEPTH:
+            dcm, _, soles = _measured_capture(parts, pctx, t)
+            if depth_inside(soles_polygon(plan, *soles), dcm) >= CAPTURE_DEPTH:
                 parts["captured_at"] = t
                 return EventStatus.ReachedTermination(diagram, "captured")
         return EventStatus.Succeeded()
@@ -601,11 +604,8 @@ def run_humanoid_verdict(s: Scenario, options: HumanoidOptions | None = None,
         return False, None
     plant = parts["plant"]
     pctx = plant.GetMyContextFromRoot(ctx)
-    c = plant.CalcCenterOfMassPositionInWorld(pctx)
-    cd = plant.CalcCenterOfMassTranslationalVelocityInWorld(pctx)
-    w = float(parts["height"].omega(ctx.get_time()))
-    soles = [f.CalcPoseInWorld(pctx).translation() for f in robot.foot_frames(plant)]
-    ok, _, _ = captured(parts["plan"], soles[0], soles[1], c + cd / w, cd)
+    dcm, cd, soles = _measured_capture(parts, pctx, ctx.get_time())
+    ok, _, _ = captured(parts["plan"], soles[0], soles[1], dcm, cd)
     return ok, None
 
 

@@ -322,8 +322,11 @@ class _ValidatingSystem(LeafSystem):
     def _optional(self, port, context, default):
         return port.Eval(context) if port.HasValue(context) else default
 
-    # Shared by the two decoders: their memories carry ``key`` (the message last seen),
-    # ``counts`` and ``last_valid_time``; subclasses provide ``_msg_port`` and ``_accept``.
+
+class _Decoder(_ValidatingSystem):
+    """Shared by the two decoders: their memories carry ``key`` (the message last seen),
+    ``counts`` and ``last_valid_time``; subclasses provide ``_msg_port`` and ``_accept``."""
+
     def _on_init(self, context, state):
         mem = dataclasses.replace(self._mem(context), last_valid_time=context.get_time())
         state.get_mutable_abstract_state(0).set_value(mem)
@@ -331,6 +334,14 @@ class _ValidatingSystem(LeafSystem):
     def _ignored(self, mem, rej) -> bool:
         """A rejection that is not counted (default: none)."""
         return False
+
+    def rejection_counts(self, context) -> dict:
+        """{kind: count} of this system in ``context`` (root or own context)."""
+        try:
+            ctx = self.GetMyContextFromRoot(context)
+        except RuntimeError:
+            ctx = context
+        return dict(zip(REJECT_KINDS, self._mem(ctx).counts))
 
     def _receive(self, context, mem, t):
         """The memory after the message on the input port, each message handled once:
@@ -376,7 +387,7 @@ _STATE_FLOAT_FIELDS = ("joint_position", "joint_velocity", "joint_torque", "base
                        "left_foot_wrench", "right_foot_wrench")
 
 
-class RobotStateDecoder(_ValidatingSystem):
+class RobotStateDecoder(_Decoder):
     """robot_state_t (LCM) -> plant state, with validation and a watchdog.
 
     Input ports
@@ -536,13 +547,6 @@ class RobotStateDecoder(_ValidatingSystem):
     def is_tripped(self, context) -> bool:
         return bool(self._mem(self.GetMyContextFromRoot(context)).tripped)
 
-    def rejection_counts(self, context) -> dict:
-        """{kind: count} of this system in ``context`` (root or own context)."""
-        try:
-            ctx = self.GetMyContextFromRoot(context)
-        except RuntimeError:
-            ctx = context
-        return dict(zip(REJECT_KINDS, self._mem(ctx).counts))
 
 
 # ---------------------------------------------------------------------------------
@@ -794,7 +798,7 @@ _COMMAND_FLOAT_FIELDS = ("feedforward_torque", "desired_position", "desired_velo
                          "stiffness", "damping")
 
 
-class RobotCommandDecoder(_ValidatingSystem):
+class RobotCommandDecoder(_Decoder):
     """robot_command_t (LCM) -> actuation: the joint-level PD a real driver runs.
 
     ``tau = ff + kp (q_des - q) + kd (qd_des - qd)``, clipped to the effort limits,
@@ -905,12 +909,6 @@ class RobotCommandDecoder(_ValidatingSystem):
         lat = mem.last_valid_time - mem.state_utime * 1e-6 if mem.has_command else 0.0
         out.SetFromVector([max(0.0, lat)])
 
-    def rejection_counts(self, context) -> dict:
-        try:
-            ctx = self.GetMyContextFromRoot(context)
-        except RuntimeError:
-            ctx = context
-        return dict(zip(REJECT_KINDS, self._mem(ctx).counts))
 
 
 # ---------------------------------------------------------------------------------
