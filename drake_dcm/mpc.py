@@ -13,7 +13,8 @@ therefore not diagonal, but its sparsity pattern is fixed: tridiagonal bands
 (cop_k, cop_{k+1}), (hd_k, hd_{k+1}) from the rate costs, dense (cop_k, p), (xi_k, p),
 (p, p) blocks from the tracking terms (their values change every tick with the
 CoP reference's slot weights), and (cop_N, xi_N), (cop_N, x_N) from the terminal
-penalty. Per axis 5N + m variables (the former 9N + 2m + 2).
+penalty. Per axis 5N + m variables (the former 9N + 2m + 2); m = 0 when step
+adjustment is off, the fixed slots then being folded into the constants.
 
 Cost (eq. 10, each term weighted by the interval length T_k):
     a1 |cop_dot|^2 + a2 |Hdot|^2 + a3 |Hddot|^2 + a4 |cop - cop_ref|^2
@@ -166,8 +167,8 @@ class FixedRows:
     and the bounds. Block order per axis (each block's row count does not depend on
     the tick): dynamics 3N (xi, x, H per interval), support lo N, support hi N,
     terminal hd/H 2, terminal cop-xi / cop-x 2 (bounded only when hard), slot (fixed
-    value / reach) m, eq. (15) m, |hd| N, |H| N; then the DSP hull edges N (both
-    axes). Constant coefficients are stored once; a tick writes only the ones that
+    value / reach) m, eq. (15) N (one row per sample), |hd| N, |H| N; then the DSP
+    hull edges K (both axes; K = Layout.K leading samples). Constant coefficients are stored once; a tick writes only the ones that
     change (dynamics when Ad/Bd change, the slot indicators, the hull normals).
     """
 
@@ -695,7 +696,8 @@ class SparseDcmMpc:
             frac = np.where(s1 > s, np.clip((tq - off[1:][s]) / span, 0.0, 1.0), 0.0)
 
             def shift_map(n, blocks):
-                """blocks: (new rows (N, c) or (K, c), old rows of the same shape)."""
+                """blocks: index arrays (N or K samples, c components) of the entries
+                that move with the samples; every other entry is kept as it is."""
                 rows, cols, vals = [np.arange(n)], [np.arange(n)], [np.ones(n)]
                 keep = np.ones(n, dtype=bool)
                 for rw in blocks:

@@ -236,7 +236,7 @@ class ProblemBuilder:
         reach_lo[iu] = self._step_reach_lo[j]
         reach_hi[iu] = self._step_reach_hi[j]
         hit = dict(used=used, slot_step=slot_step, slot_of=slot_of, slot_nominal=slot_nominal,
-                   is_slot=is_slot, fixed_idx=np.nonzero(~is_slot)[0],
+                   fixed_idx=np.nonzero(~is_slot)[0],
                    slot_idx=np.nonzero(is_slot)[0], slot_cols=slot_of[is_slot],
                    reach_prev_slot=reach_prev_slot, reach_lo=reach_lo, reach_hi=reach_hi,
                    iu=iu, prev=prev, prev_fixed=(slot_of[prev] < 0)[:, None],
