@@ -135,12 +135,10 @@ def test_time_limited_solves_never_leave_a_bad_command(monkeypatch):
     s = configure(load_scenario("paper_comparison"), 30, 3)
     s.sim.settle_time = 0.0
     times, states = record_states(s)
+    monkeypatch.setattr(SparseDcmMpc, "TIME_LIMIT", 1e-6)   # as `controller` sets it
     tick = MpcTick(s)
-    tick.step(float(times[0]), states[0])            # the cold first solve, no limit
-    monkeypatch.setattr(SparseDcmMpc, "TIME_LIMIT", 1e-6)
-    tick.mpc.workspace.update_settings(time_limit=1e-6)
     limited = 0
-    for t, x in zip(times[1:40], states[1:40]):
+    for t, x in zip(times[:40], states[:40]):
         out = tick.step(float(t), x)
         assert out.status in (OK, FALLBACK)
         for v in (out.cop, out.cmp, out.hdot, out.dcm, out.footsteps):
