@@ -88,33 +88,41 @@ class MpcSolution:
 
 
 class Layout:
-    """Column indices of the decision vector: per axis [psi_1..psi_N (5N), p_1..p_m].
-    K: the number of leading samples with DSP hull rows (:func:`hull_samples`)."""
+    """Column indices of the decision vector: per axis [psi_1..psi_N, p_1..p_m].
+    K: the number of leading samples with DSP hull rows (:func:`hull_samples`).
+    ``cmp=False`` (modes without the hip strategy): hd and H are identically zero, so
+    the states are [xi, x, cop] only, 3N instead of 5N per axis, and the H dynamics,
+    terminal hd/H and budget rows go too (measured: 40 % cheaper ADMM iterations)."""
 
-    def __init__(self, N: int, m: int, K: int | None = None):
-        self.N, self.m = N, m
+    def __init__(self, N: int, m: int, K: int | None = None, cmp: bool = True):
+        self.N, self.m, self.cmp = N, m, bool(cmp)
         self.K = N if K is None else int(min(max(K, 1), N))
-        self.per_axis = NX * N + m
+        self.comps = np.array((XI, X, HD, COP, H) if cmp else (XI, X, COP))
+        self.dyn = (XI, X, H) if cmp else (XI, X)   # components with a dynamics row
+        self.nx = len(self.comps)
+        self.col = np.full(NX, -1)
+        self.col[self.comps] = np.arange(self.nx)
+        self.per_axis = self.nx * N + m
         self.n = 2 * self.per_axis
 
-    def S(self, ax, k, c):            # state psi_k (k = 1..N), component c
-        return ax * self.per_axis + (np.asarray(k) - 1) * NX + c
+    def S(self, ax, k, c):            # state psi_k (k = 1..N), component c (kept ones)
+        return ax * self.per_axis + (np.asarray(k) - 1) * self.nx + self.col[c]
 
     def P(self, ax, i):
-        return ax * self.per_axis + NX * self.N + np.asarray(i)
+        return ax * self.per_axis + self.nx * self.N + np.asarray(i)
 
 
 def extract(d: TickData, lay: Layout, z: np.ndarray):
-    N, m = lay.N, lay.m
+    N, nx = lay.N, lay.nx
     zz = z.reshape(2, lay.per_axis)
-    psi = np.empty((2, N + 1, NX))
+    psi = np.zeros((2, N + 1, NX))
     psi[:, 0] = d.psi0
-    psi[:, 1:] = zz[:, :NX * N].reshape(2, N, NX)
+    psi[:, 1:, lay.comps] = zz[:, :nx * N].reshape(2, N, nx)
     u = np.empty((2, N, NU))
     Tk = d.Tk[None, :]
     u[:, :, COPD] = np.diff(psi[:, :, COP], axis=1) / Tk
     u[:, :, HDD] = np.diff(psi[:, :, HD], axis=1) / Tk
-    slots = zz[:, NX * N:].T.copy()
+    slots = zz[:, nx * N:].T.copy()
     return psi, u, slots
 
 
@@ -175,17 +183,23 @@ class FixedRows:
     def __init__(self, lay: Layout):
         self.lay = lay
         N, m = lay.N, lay.m
-        self.mask_n, self.mask_p = _dynamics_masks()
+        # Dynamics entries over the kept rows (DYN order) and kept columns.
+        keep_r = np.isin(np.array(DYN), lay.dyn)[:, None]
+        keep_c = np.isin(np.arange(NX), lay.comps)[None, :]
+        self.mask_n, self.mask_p = (mk & keep_r & keep_c for mk in _dynamics_masks())
         ni, nj = np.nonzero(self.mask_n)
         pi, pj = np.nonzero(self.mask_p)
         self._ni, self._nj, self._pi, self._pj = ni, nj, pi, pj
+        self._rows_dyn = np.flatnonzero(keep_r[:, 0])     # kept rows of dynamics_rows()
+        local = np.cumsum(keep_r[:, 0]) - 1               # DYN row -> row within a block
+        ni_l, pi_l = local[ni], local[pi]
         rows, cols, v0 = [], [], []
         self.var = {}                 # (ax, name) -> slice of the COO value vector
         pos = 0
         r = 0
         k1 = np.arange(1, N + 1)
         self.blocks = {}
-        nd = len(DYN)
+        nd = len(lay.dyn)
 
         def add(rr, cc, val=None, name=None, ax=0):
             nonlocal pos
@@ -207,14 +221,15 @@ class FixedRows:
                              dtype=int).reshape(m, max(m - 1, 0))
         for ax in range(2):
             dyn = block("dyn", nd * N, ax).reshape(N, nd)
-            add(dyn[:, ni], lay.S(ax, k1[:, None], nj[None, :]), name="Mn", ax=ax)
-            add(dyn[1:, pi], lay.S(ax, k1[:-1, None], pj[None, :]), name="Mp", ax=ax)
+            add(dyn[:, ni_l], lay.S(ax, k1[:, None], nj[None, :]), name="Mn", ax=ax)
+            add(dyn[1:, pi_l], lay.S(ax, k1[:-1, None], pj[None, :]), name="Mp", ax=ax)
             for name in ("lo", "hi"):
                 rw = block(name, N, ax)
                 add(rw, lay.S(ax, k1, COP), 1.0)
                 add(rw[:, None], lay.P(ax, np.arange(m))[None, :], name=name, ax=ax)
-            rw = block("term0", 2, ax)
-            add(rw, lay.S(ax, N, np.array([HD, H])), 1.0)
+            if lay.cmp:
+                rw = block("term0", 2, ax)
+                add(rw, lay.S(ax, N, np.array([HD, H])), 1.0)
             rw = block("term", 2, ax)
             add(rw, lay.S(ax, N, COP), 1.0); add(rw, lay.S(ax, N, np.array([XI, X])), -1.0)
             rw = block("slot", m, ax)
@@ -227,7 +242,7 @@ class FixedRows:
             rw = block("reach15", N, ax)
             add(rw, lay.S(ax, k1, X), -1.0)
             add(rw[:, None], lay.P(ax, np.arange(m))[None, :], name="reach15", ax=ax)
-            for name, comp in (("hd", HD), ("h", H)):
+            for name, comp in (("hd", HD), ("h", H)) if lay.cmp else ():
                 rw = block(name, N, ax)
                 add(rw, lay.S(ax, k1, comp), 1.0)
         # DSP hull edges, coupling the axes: n . cop_k - hull_w_k . p, samples 1..K.
@@ -239,56 +254,67 @@ class FixedRows:
             add(hull[:, None], lay.P(ax, np.arange(m))[None, :], name="hull_w", ax=ax)
         self.n_rows = r
         rows, cols = np.concatenate(rows), np.concatenate(cols)
-        self._v0 = np.concatenate(v0)
         self.nnz = rows.size
-        self.perm, self.indices, self.indptr = _csc_pattern(rows, cols, (r, lay.n))
+        perm, self.indices, self.indptr = _csc_pattern(rows, cols, (r, lay.n))
+        # The values live in CSC data order; ``pos[name]`` are the CSC positions of a
+        # named block's entries (stacked over the axes), so a tick writes only those.
+        inv = np.empty_like(perm)
+        inv[perm] = np.arange(perm.size)
+        self._v = np.concatenate(v0)[perm]
+        self.pos = {name: np.stack([inv[self.var[(ax, name)]] for ax in range(2)])
+                    for name in ("Mn", "Mp", "lo", "hi", "slot", "reach15", "hull_n", "hull_w")}
         self._ar_m = np.arange(m)
         self._ar_k = np.arange(1, N + 1)
-        self._v = self._v0.copy()
         self._lo = np.zeros(r); self._hi = np.zeros(r)
         self._dyn_key = None
+        self._const_key = None
         # Row indices of the per-axis blocks stacked over the axes, (2, n) each.
+        empty = np.zeros((2, 0), dtype=int)
         self.stack = {name: np.stack([self.blocks[(ax, name)] for ax in range(2)])
+                      if (0, name) in self.blocks else empty
                       for name in ("dyn", "lo", "hi", "term0", "term", "slot", "reach15", "hd", "h")}
-        self.vstack = {name: np.stack([np.arange(self.var[(ax, name)].start, self.var[(ax, name)].stop)
-                                       for ax in range(2)])
-                       for name in ("Mn", "Mp", "lo", "hi", "slot", "reach15", "hull_n", "hull_w")}
-        self._static_bounds_key = None
+        self._dyn0 = self.stack["dyn"][:, :nd]          # the rows of the first interval
 
     def matrix(self, Ax: np.ndarray) -> sp.csc_matrix:
         return sp.csc_matrix((Ax, self.indices, self.indptr), shape=(self.n_rows, self.lay.n))
 
     def values(self, d: TickData):
-        """(Ax in CSC data order, lo, hi, dynamics_changed)."""
-        m = d.m
+        """(Ax in CSC data order, lo, hi). Entries and bounds that cannot change between
+        ticks of one problem (structural coefficients, the zero rows of the dynamics,
+        the terminal and budget bounds) are written only when their inputs change."""
         ar_m = self._ar_m
-        v, lo, hi, S, VS = self._v, self._lo, self._hi, self.stack, self.vstack
+        v, lo, hi, S, pos = self._v, self._lo, self._hi, self.stack, self.pos
         used = d.slot_step >= 0
         key = (id(d.Ad), id(d.Bd))
         if self._dyn_key != key:
             Mn, Mp = dynamics_rows(d.Ad, d.Bd, d.Tk)
-            self._Mp0 = Mp[0]
-            v[VS["Mn"]] = Mn[:, self._ni, self._nj].ravel()[None, :]
-            v[VS["Mp"]] = Mp[1:, self._pi, self._pj].ravel()[None, :]
+            self._Mp0 = Mp[0, self._rows_dyn]
+            v[pos["Mn"]] = Mn[:, self._ni, self._nj].ravel()[None, :]
+            v[pos["Mp"]] = Mp[1:, self._pi, self._pj].ravel()[None, :]
             self._dyn_key = key
             self._dyn_ref = (d.Ad, d.Bd)          # keep them alive so the ids stay unique
+        const = (d.hard_terminal, d.hd_max, d.h_max)
+        if self._const_key != const:
+            lo[S["dyn"]] = hi[S["dyn"]] = 0.0
+            lo[S["term0"]] = hi[S["term0"]] = 0.0
+            lo[S["term"]] = 0.0 if d.hard_terminal else -INF
+            hi[S["term"]] = 0.0 if d.hard_terminal else INF
+            hi[S["lo"]] = INF
+            lo[S["hi"]] = -INF
+            lo[S["hd"]] = -d.hd_max; hi[S["hd"]] = d.hd_max
+            lo[S["h"]] = -d.h_max; hi[S["h"]] = d.h_max
+            self._const_key = const
         # initial-state rows: Mn_0 psi_1 = -Mp_0 psi_0
-        dyn = S["dyn"]
-        lo[dyn] = 0.0
-        lo[dyn[:, :len(DYN)]] = -(d.psi0 @ self._Mp0.T)
-        hi[dyn] = lo[dyn]
-        # support: indicator of the slot on each sample's lo / hi row, (2, N, m)
-        v[VS["lo"]] = (d.lo_slot.T[:, :, None] == ar_m).reshape(2, -1) * -1.0
-        v[VS["hi"]] = (d.hi_slot.T[:, :, None] == ar_m).reshape(2, -1) * -1.0
-        lo[S["lo"]] = d.lo.T; hi[S["lo"]] = INF
-        lo[S["hi"]] = -INF; hi[S["hi"]] = d.hi.T
-        lo[S["term0"]] = hi[S["term0"]] = 0.0
-        lo[S["term"]] = 0.0 if d.hard_terminal else -INF
-        hi[S["term"]] = 0.0 if d.hard_terminal else INF
+        lo[self._dyn0] = hi[self._dyn0] = -(d.psi0 @ self._Mp0.T)
+        # support: -indicator of the slot on each sample's lo / hi row, (2, N, m)
+        v[pos["lo"]] = (d.lo_slot.T[:, :, None] == ar_m).reshape(2, -1) * -1.0
+        v[pos["hi"]] = (d.hi_slot.T[:, :, None] == ar_m).reshape(2, -1) * -1.0
+        lo[S["lo"]] = d.lo.T
+        hi[S["hi"]] = d.hi.T
         # slots: fixed value, unused (0), or reach from the foot stepped from; (2, m)
         free = used[None, :] & np.isnan(d.slot_fixed.T)
         prev = np.where(free, d.reach_prev_slot[None, :], -1)
-        v[VS["slot"]] = (self._off[None] == prev[:, :, None]).reshape(2, -1) * -1.0
+        v[pos["slot"]] = (self._off[None] == prev[:, :, None]).reshape(2, -1) * -1.0
         off = np.where(d.reach_prev_slot[None, :] >= 0, 0.0, d.reach_prev.T)
         fixed = np.where(used[None, :], d.slot_fixed.T, 0.0)
         lo[S["slot"]] = np.where(free, d.reach_lo.T + off, fixed)
@@ -296,18 +322,15 @@ class FixedRows:
         # eq. (15) on the row of the touchdown sample
         tk = np.where(free & (d.touchdown_k[None, :] > 0), d.touchdown_k[None, :], -1)
         ind = self._ar_k[None, :, None] == tk[:, None, :]              # (2, N, m)
-        v[VS["reach15"]] = ind.reshape(2, -1) * 1.0
+        v[pos["reach15"]] = ind.reshape(2, -1)
         act = ind.any(axis=2)
         lo[S["reach15"]] = np.where(act, -d.com_distance, -INF)
         hi[S["reach15"]] = np.where(act, d.com_distance, INF)
-        # variable bounds
-        lo[S["hd"]] = -d.hd_max; hi[S["hd"]] = d.hd_max
-        lo[S["h"]] = -d.h_max; hi[S["h"]] = d.h_max
-        v[VS["hull_n"]] = d.hull_n.T
-        v[VS["hull_w"]] = -d.hull_w.transpose(2, 0, 1).reshape(2, -1)
+        v[pos["hull_n"]] = d.hull_n.T
+        v[pos["hull_w"]] = -d.hull_w.transpose(2, 0, 1).reshape(2, -1)
         hb = self.blocks["hull"]
         lo[hb], hi[hb] = d.hull_lo, d.hull_hi
-        return v[self.perm], lo.copy(), hi.copy()
+        return v.copy(), lo.copy(), hi.copy()
 
 
 class FixedCost:
@@ -359,10 +382,12 @@ class FixedCost:
             diag[-1, COP] += w.terminal + w.terminal_com
             diag[-1, XI] += w.terminal
             diag[-1, X] += w.terminal_com
-            add(lay.S(ax, k1[:, None], np.arange(NX)[None, :]), lay.S(ax, k1[:, None], np.arange(NX)[None, :]),
-                2.0 * diag + self.REG)
+            comps = lay.comps[None, :]
+            add(lay.S(ax, k1[:, None], comps), lay.S(ax, k1[:, None], comps),
+                2.0 * diag[:, lay.comps] + self.REG)
             add(lay.S(ax, k1[:-1], COP), lay.S(ax, k1[1:], COP), -2.0 * self.wr_cop[1:])
-            add(lay.S(ax, k1[:-1], HD), lay.S(ax, k1[1:], HD), -2.0 * self.wr_hd[1:])
+            if lay.cmp:
+                add(lay.S(ax, k1[:-1], HD), lay.S(ax, k1[1:], HD), -2.0 * self.wr_hd[1:])
             add(lay.S(ax, N, COP), lay.S(ax, N, np.array([XI, X])),
                 -2.0 * np.array([w.terminal, w.terminal_com]))
             add(lay.S(ax, k1[:, None], COP), lay.P(ax, np.arange(m))[None, :], 0.0, name="cp", ax=ax)
@@ -371,13 +396,16 @@ class FixedCost:
         rows, cols = np.concatenate(rows), np.concatenate(cols)
         self._v = np.concatenate(v0)
         self.nnz = rows.size
-        self.perm, self.indices, self.indptr = _csc_pattern(rows, cols, (lay.n, lay.n))
-        self.vstack = {name: np.stack([np.arange(self.var[(ax, name)].start, self.var[(ax, name)].stop)
-                                       for ax in range(2)]) for name in ("cp", "xp", "pp")}
+        perm, self.indices, self.indptr = _csc_pattern(rows, cols, (lay.n, lay.n))
+        inv = np.empty_like(perm)
+        inv[perm] = np.arange(perm.size)
+        self._v = self._v[perm]                  # CSC data order; pos: CSC positions
+        self.pos = {name: np.stack([inv[self.var[(ax, name)]] for ax in range(2)])
+                    for name in ("cp", "xp", "pp")}
         self._pp_diag = np.where(iu == ju, self.REG + 2.0 * self.w_step, 0.0)
         self._q = np.zeros(lay.n)
         self._cop1 = np.array([lay.S(ax, 1, COP) for ax in range(2)])
-        self._hd1 = np.array([lay.S(ax, 1, HD) for ax in range(2)])
+        self._hd1 = np.array([lay.S(ax, 1, HD) for ax in range(2)] if lay.cmp else [], dtype=int)
         self._cop = np.stack([lay.S(ax, k1, COP) for ax in range(2)])
         self._xi = np.stack([lay.S(ax, k1, XI) for ax in range(2)])
         self._p = np.stack([lay.P(ax, np.arange(m)) for ax in range(2)])
@@ -388,15 +416,13 @@ class FixedCost:
 
     def values(self, d: TickData):
         """(Px in CSC data order of the upper triangle, q)."""
-        v, VS = self._v, self.vstack
         Rw, Xw = d.Rw[1:], d.Xw                             # (N, m)
         wc, wx = self.w_cop, self.w_xi
-        cp = -2.0 * wc[:, None] * Rw
-        xp = -2.0 * wx[:, None] * Xw
-        v[VS["cp"]] = cp.ravel()[None, :]
-        v[VS["xp"]] = xp.ravel()[None, :]
+        v, pos = self._v, self.pos
+        v[pos["cp"]] = (-2.0 * wc[:, None] * Rw).ravel()[None, :]
+        v[pos["xp"]] = (-2.0 * wx[:, None] * Xw).ravel()[None, :]
         pp = 2.0 * ((Rw.T * wc) @ Rw + (Xw.T * wx) @ Xw)
-        v[VS["pp"]] = (pp[self._iu, self._ju] + self._pp_diag)[None, :]
+        v[pos["pp"]] = (pp[self._iu, self._ju] + self._pp_diag)[None, :]
         q = self._q
         rc = d.r0[1:].T * wc                                 # (2, N)
         rx = d.xr0.T * wx
@@ -404,8 +430,9 @@ class FixedCost:
         q[self._xi] = -2.0 * rx
         q[self._p] = 2.0 * (rc @ Rw + rx @ Xw) - 2.0 * self.w_step * d.slot_nominal.T
         q[self._cop1] += -2.0 * self.wr_cop[0] * d.psi0[:, COP]
-        q[self._hd1] = -2.0 * self.wr_hd[0] * d.psi0[:, HD]
-        return v[self.perm], q.copy()
+        if self.lay.cmp:
+            q[self._hd1] = -2.0 * self.wr_hd[0] * d.psi0[:, HD]
+        return v.copy(), q.copy()
 
 
 class _Scaling:
@@ -449,6 +476,11 @@ class _Scaling:
         self.fA = self.E[A.indices] * self.D[colsA]
 
 
+def _interpolate(v, a, b, f):
+    va = v[a]
+    return va + f * (v[b] - va)
+
+
 class SparseDcmMpc:
     """The sparse formulation, solved each tick (see the module docstring).
 
@@ -475,9 +507,10 @@ class SparseDcmMpc:
 
     def __init__(self, N: int, m: int, Tk: np.ndarray, weights, mg: float, eps: float = 1e-5,
                  backend: str = "osqp", max_iter: int = 150, shift_warm_start: bool = True,
-                 free_slots: bool = True):
+                 free_slots: bool = True, cmp: bool = True):
         """``free_slots=False`` (step adjustment off): the slots are folded into the
         constants (:func:`fold_fixed_slots`) and the QP has no slot columns.
+        ``cmp=False`` (CMP modulation off): no hd and H states (:class:`Layout`).
 
         ``max_iter``: the real-time iteration cap (~45 us an iteration at N = 100). After
         pushes near the recoverable limit the |H| budget rows stay active over many
@@ -491,7 +524,7 @@ class SparseDcmMpc:
             raise ValueError(f"backend: must be osqp or drake, got {backend!r}")
         self.backend = backend
         self.free_slots = free_slots
-        self.lay = Layout(N, m if free_slots else 0, hull_samples(Tk))
+        self.lay = Layout(N, m if free_slots else 0, hull_samples(Tk), cmp=cmp)
         self.rows = FixedRows(self.lay)
         self.cost = FixedCost(self.lay, Tk, weights, mg)
         self.eps, self.max_iter = eps, max_iter
@@ -667,23 +700,24 @@ class SparseDcmMpc:
     def _project(self, d, z):
         """Make the single-variable equalities exact (ADMM meets them to eps only):
         fixed / unused slots, and hd = H = 0 when the CMP is off."""
-        lay, N = self.lay, self.lay.N
+        lay, N, nx = self.lay, self.lay.N, self.lay.nx
         zz = z.reshape(2, lay.per_axis)
         used = d.slot_step >= 0
         fixed = ~(used[None, :] & np.isnan(d.slot_fixed.T))          # (2, m)
         val = np.where(used[None, :], d.slot_fixed.T, 0.0)
-        p = zz[:, NX * N:]
+        p = zz[:, nx * N:]
         p[fixed] = val[fixed]
-        if d.hd_max == 0.0:
-            for c in (HD, H):
-                zz[:, c:NX * N:NX] = 0.0
+        if d.hd_max == 0.0 and lay.cmp:
+            for c in lay.col[[HD, H]]:
+                zz[:, c:nx * N:nx] = 0.0
         return z
 
     # ------------------------------------------------------------ warm start
-    def _shift_matrices(self, dt):
-        """Sparse maps (primal, dual) that move a solution dt later on the sample grid:
+    def _shift_maps(self, dt):
+        """Index maps (primal, dual) that move a solution dt later on the sample grid:
         each new sample k is the linear interpolation of the old solution at
-        t_k + dt (the last sample is held); slots and non-sample rows are kept."""
+        t_k + dt (the last sample is held); slots and non-sample rows are kept.
+        A map (a, b, f) gives new = old[a] + f (old[b] - old[a])."""
         key = round(dt, 12)
         w = self._shift_cache.get(key)
         if w is None:
@@ -698,22 +732,17 @@ class SparseDcmMpc:
             def shift_map(n, blocks):
                 """blocks: index arrays (N or K samples, c components) of the entries
                 that move with the samples; every other entry is kept as it is."""
-                rows, cols, vals = [np.arange(n)], [np.arange(n)], [np.ones(n)]
-                keep = np.ones(n, dtype=bool)
+                a, b, f = np.arange(n), np.arange(n), np.zeros(n)
                 for rw in blocks:
                     K = rw.shape[0]
-                    a, b = np.minimum(s[:K], K - 1), np.minimum(s1[:K], K - 1)
-                    keep[rw.ravel()] = False
-                    for src, wt in ((a, 1.0 - frac[:K]), (b, frac[:K])):
-                        rows.append(rw.ravel()); cols.append(rw[src].ravel())
-                        vals.append(np.repeat(wt, rw.shape[1]))
-                rows[0], cols[0], vals[0] = rows[0][keep], cols[0][keep], vals[0][keep]
-                return sp.csr_matrix((np.concatenate(vals), (np.concatenate(rows),
-                                                            np.concatenate(cols))), shape=(n, n))
+                    a[rw] = rw[np.minimum(s[:K], K - 1)]
+                    b[rw] = rw[np.minimum(s1[:K], K - 1)]
+                    f[rw] = frac[:K, None]
+                return a, b, f
             k1 = np.arange(1, N + 1)
-            xb = [lay.S(ax, k1[:, None], np.arange(NX)[None, :]) for ax in range(2)]
+            xb = [lay.S(ax, k1[:, None], lay.comps[None, :]) for ax in range(2)]
             S = R.stack
-            yb = [S["dyn"][ax].reshape(N, len(DYN)) for ax in range(2)]
+            yb = [S["dyn"][ax].reshape(N, len(lay.dyn)) for ax in range(2)]
             yb += [S[name][ax][:, None] for name in ("lo", "hi", "hd", "h", "reach15") for ax in range(2)]
             yb.append(R.blocks["hull"][:, None])
             w = (shift_map(lay.n, xb), shift_map(R.n_rows, yb))
@@ -726,8 +755,8 @@ class SparseDcmMpc:
         t_prev, x, y, slot_prev = self._prev
         lay, R, N, m = self.lay, self.rows, self.lay.N, self.lay.m
         if self.shift_warm_start and d.t > t_prev:
-            Wx, Wy = self._shift_matrices(d.t - t_prev)
-            x, y = Wx @ x, Wy @ y
+            mx, my = self._shift_maps(d.t - t_prev)
+            x, y = _interpolate(x, *mx), _interpolate(y, *my)
         else:
             x, y = x.copy(), y.copy()
         xx = x.reshape(2, lay.per_axis)
@@ -740,7 +769,7 @@ class SparseDcmMpc:
                     src[i] = hit[0]
             has = src >= 0
             srcc = np.maximum(src, 0)
-            p = xx[:, NX * N:]
+            p = xx[:, lay.nx * N:]
             free = np.isnan(d.slot_fixed.T) & (d.slot_step >= 0)[None, :]
             fill = np.where(free, d.slot_nominal.T,
                             np.where((d.slot_step >= 0)[None, :], d.slot_fixed.T, 0.0))

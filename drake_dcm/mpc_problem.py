@@ -15,6 +15,7 @@ reference and the support bounds are affine in them:
 from __future__ import annotations
 
 import dataclasses as dc
+import math
 
 import numpy as np
 
@@ -83,41 +84,59 @@ class TickData:
         return self.slot_step.size
 
 
-def hull_rows(sup, est, footholds, slot_of, half, m):
+def dsp_groups(sup) -> list[tuple[int, int, int, int]]:
+    """The runs of consecutive samples with the same two-foot support:
+    [(first, stop, foot0, foot1)], from the (K, 2) support feet of the samples."""
+    sup = np.asarray(sup)
+    dsp = sup[:, 0] != sup[:, 1]
+    change = np.flatnonzero(np.any(np.diff(sup, axis=0) != 0, axis=1)) + 1
+    starts = np.concatenate([[0], change])
+    stops = np.concatenate([change, [len(sup)]])
+    return [(int(a), int(b), int(sup[a, 0]), int(sup[a, 1]))
+            for a, b in zip(starts, stops) if dsp[a]]
+
+
+def hull_rows(sup, est, footholds, slot_of, half, m, groups=None):
     """The two edges a double-support hull adds to the per-axis box (eq. 14 in 2-D).
 
     The hull of two equal axis-aligned rectangles centred at A and B is the box of
     both cut by |n . (c - (A + B)/2)| <= hx |n_x| + hy |n_y|, with n the unit normal
     of B - A. n is taken from the current estimate of the feet (a footstep slot may
-    move a little during the tick), and the row stays linear in the slots."""
+    move a little during the tick), and the row stays linear in the slots.
+    ``groups``: :func:`dsp_groups` of ``sup`` (computed when not given); the rows of a
+    group share one normal, so the work is per double support, not per sample."""
     N = len(sup)
-    s0, s1 = sup[:, 0], sup[:, 1]
-    d = est[s1] - est[s0]
-    norm = np.hypot(d[:, 0], d[:, 1])
-    ok = (s0 != s1) & (norm > 1e-6)
-    inv = np.divide(1.0, norm, out=np.zeros(N), where=ok)
-    n = np.empty((N, 2))
-    n[:, 0] = -d[:, 1] * inv
-    n[:, 1] = d[:, 0] * inv
+    n = np.zeros((N, 2))
     w = np.zeros((N, m, 2))
-    c = np.zeros(N)
-    rows = np.arange(N)
-    for f in (s0, s1):
-        sf = slot_of[f]
-        is_slot = sf >= 0
-        # n is zero where the row is off, so those rows add nothing
-        w[rows, np.maximum(sf, 0)] += np.where(is_slot[:, None], 0.5 * n, 0.0)
-        pf = footholds[f]
-        c += np.where(is_slot, 0.0, 0.5 * (n[:, 0] * pf[:, 0] + n[:, 1] * pf[:, 1]))
-    half = np.asarray(half, dtype=float)
-    sw = np.abs(n[:, 0]) * half[0] + np.abs(n[:, 1]) * half[1]
-    lo = np.where(ok, c - sw, -np.inf)
-    hi = np.where(ok, c + sw, np.inf)
+    lo = np.full(N, -np.inf)
+    hi = np.full(N, np.inf)
+    hx, hy = float(half[0]), float(half[1])
+    for a, b, f0, f1 in (dsp_groups(sup) if groups is None else groups):
+        dx, dy = float(est[f1, 0] - est[f0, 0]), float(est[f1, 1] - est[f0, 1])
+        norm = math.hypot(dx, dy)
+        if not norm > 1e-6:
+            continue
+        nx, ny = -dy / norm, dx / norm
+        n[a:b] = nx, ny
+        c = 0.0
+        for f in (f0, f1):
+            sf = slot_of[f]
+            if sf >= 0:
+                w[a:b, sf] += 0.5 * nx, 0.5 * ny
+            else:
+                c += 0.5 * (nx * footholds[f, 0] + ny * footholds[f, 1])
+        sw = abs(nx) * hx + abs(ny) * hy
+        lo[a:b] = c - sw
+        hi[a:b] = c + sw
     return n, w, lo, hi
 
 
 class ProblemBuilder:
     """Builds :class:`TickData` for a scenario's plan, height plan and mode."""
+
+    # Ticks memoised by :meth:`time_part`: about 40 s at 100 Hz (3 kB a tick); 10 s when the
+    # height changes, since each tick then holds its own discretisation (31 kB).
+    TIME_MEMO = 4096
 
     def __init__(self, s: Scenario, plan: FootstepPlan, height: HeightPlan):
         self.s, self.plan, self.height = s, plan, height
@@ -177,6 +196,9 @@ class ProblemBuilder:
         if self._discrete_cache is not None:
             self._dcm_matrix = self._dcm_reference(*self._discrete_cache, self.Tk, np.eye(self.N + 1))
         self._slot_cache = {}
+        self._time_memo = {}
+        if not self.height.constant:
+            self.TIME_MEMO = 1024
         self._half = np.asarray(plan.foot_half, dtype=float)[None, :]
         self._ax2 = np.arange(2)[None, :]
         r = self.s.robot
@@ -244,14 +266,19 @@ class ProblemBuilder:
         self._slot_cache[landed] = hit
         return hit
 
-    def build(self, t: float, psi0: np.ndarray, footholds: np.ndarray,
-              estimate: np.ndarray | None = None) -> TickData:
-        """``footholds`` (n, 2): current positions (landed ones are final); ``estimate``
-        the latest solution's positions, used to order the feet in DSP bounds.
+    def time_part(self, t: float) -> dict:
+        """Everything of a tick that depends only on its time, memoised per time.
 
-        Vectorised over the samples; equal (to round-off) to :func:`_build_reference`."""
+        The plan is fixed, so the sample times, the slot assignment, the CoP- and
+        DCM-reference weights of the slots (eqs. 4, 11), the support feet and the
+        touchdown samples are functions of t alone; the controller's ticks fall on
+        its period's grid, so a run (and every sweep case of one scenario) meets the
+        same times again. :meth:`warm_up` fills the memo for a whole plan at start."""
+        key = round(t * 1e9)
+        hit = self._time_memo.get(key)
+        if hit is not None:
+            return hit
         N, m = self.N, self.m
-        footholds = np.asarray(footholds, dtype=float)
         times = t + self.offsets
         if self._discrete_cache is not None:
             Ad, Bd = self._discrete_cache
@@ -260,23 +287,64 @@ class ProblemBuilder:
             h = self.height
             Ad, Bd = discretize(self.Tk, h.omega(mid), h.omega_dot(mid), h.zdd(mid), h.g)
         T = self._slot_tables(self.touchdowns_before(t))
+        W, ph = self._weights(times)
+        # Only the fixed footholds the reference touches in this horizon (the plan may
+        # hold many landed ones).
+        wf = W[:, T["fixed_idx"]]
+        touched = np.any(wf != 0.0, axis=0)
+        Rw = np.zeros((N + 1, m))
+        Rw[:, T["slot_cols"]] = W[:, T["slot_idx"]]
+        Xw = self._dcm_matrix @ Rw if self._dcm_matrix is not None else \
+            self._dcm_reference(Ad, Bd, self.Tk, Rw)
+        sup = self._ph_sup[ph[1:]]
+        touchdown_k = np.full(m, -1, dtype=int)
+        iu = T["iu"]
+        if iu.size:
+            td = T["td"]
+            # nearest sample to each touchdown (ties to the earlier one), at least 1
+            k = np.clip(np.searchsorted(times, td), 1, N)
+            k = np.where(np.abs(times[k - 1] - td) <= np.abs(times[k] - td), k - 1, k)
+            touchdown_k[iu] = np.where(td <= times[-1], np.maximum(k, 1), -1)
+        # The height plan where the tick needs it (eq. 2 at t; the outputs at t + dt).
+        h, dt = self.height, self.Tk[0]
+        w1 = float(h.omega(t + dt))
+        at_tick = dict(omega=float(h.omega(t)), c=h.g / (h.g + float(h.zdd(t + 0.5 * dt))),
+                       z1=float(h.z(t + dt)), zd1=float(h.zd(t + dt)), w1=w1)
+        hit = dict(times=times, Ad=Ad, Bd=Bd, T=T, Wf=wf[:, touched], height=at_tick,
+                   fixed_cols=T["fixed_idx"][touched], Rw=Rw, Xw=Xw,
+                   sup=sup, groups=dsp_groups(sup[:self.K]), touchdown_k=touchdown_k)
+        if len(self._time_memo) < self.TIME_MEMO:
+            self._time_memo[key] = hit
+        return hit
+
+    def warm_up(self, t_end: float) -> None:
+        """Fill the :meth:`time_part` memo for the ticks 0, period, ... up to t_end."""
+        period = float(self.s.mpc.period)
+        for k in range(int(min(t_end / period + 1.0, self.TIME_MEMO))):
+            self.time_part(k * period)
+
+    def build(self, t: float, psi0: np.ndarray, footholds: np.ndarray,
+              estimate: np.ndarray | None = None) -> TickData:
+        """``footholds`` (n, 2): current positions (landed ones are final); ``estimate``
+        the latest solution's positions, used to order the feet in DSP bounds.
+
+        Vectorised over the samples; equal (to round-off) to :func:`_build_reference`."""
+        N, m = self.N, self.m
+        footholds = np.asarray(footholds, dtype=float)
+        tp = self.time_part(t)
+        T = tp["T"]
         used, slot_of = T["used"], T["slot_of"]
         slot_fixed = np.zeros((m, 2))
         slot_fixed[used] = np.nan if self.steps_on else footholds[T["fixed_steps"]]
         est = footholds if estimate is None else np.asarray(estimate, dtype=float)
-        # CoP reference: r0 = weights of the fixed footholds . positions, Rw = slot weights.
-        W, ph = self._weights(times)
-        R = np.zeros((N + 1, 2 + m))
-        R[:, :2] = W[:, T["fixed_idx"]] @ footholds[T["fixed_idx"]]
-        R[:, 2 + T["slot_cols"]] = W[:, T["slot_idx"]]
-        # DCM reference (eq. 4) of r0 and of every slot's weights at once; a constant
-        # matrix when the height is constant.
+        # CoP and DCM references: r0, xr0 from the fixed footholds, Rw, Xw (slots) per time.
+        r0 = tp["Wf"] @ footholds[tp["fixed_cols"]]
         if self._dcm_matrix is not None:
-            X = self._dcm_matrix @ R
+            xr0 = self._dcm_matrix @ r0
         else:
-            X = self._dcm_reference(Ad, Bd, self.Tk, R)
+            xr0 = self._dcm_reference(tp["Ad"], tp["Bd"], self.Tk, r0)
         # Support bounds per axis at samples 1..N (the lower / upper foot of the support).
-        sup = self._ph_sup[ph[1:]]                       # (N, 2) foothold indices
+        sup = tp["sup"]                                  # (N, 2) foothold indices
         half = self._half
         e0, e1 = est[sup[:, 0]], est[sup[:, 1]]          # (N, 2) per axis
         a, b = sup[:, :1], sup[:, 1:]
@@ -285,23 +353,19 @@ class ProblemBuilder:
         lo_slot, hi_slot = slot_of[f_lo], slot_of[f_hi]
         lo = np.where(lo_slot >= 0, -half, footholds[f_lo, self._ax2] - half)
         hi = np.where(hi_slot >= 0, half, footholds[f_hi, self._ax2] + half)
-        hull = hull_rows(sup[:self.K], est, footholds, slot_of, self.plan.foot_half, m)
+        hull = hull_rows(sup[:self.K], est, footholds, slot_of, self.plan.foot_half, m,
+                         tp["groups"])
         reach_prev = np.zeros((m, 2))
-        touchdown_k = np.full(m, -1, dtype=int)
         iu = T["iu"]
         if iu.size:
             reach_prev[iu] = np.where(T["prev_fixed"], footholds[T["prev"]], 0.0)
-            td = T["td"]
-            # nearest sample to each touchdown (ties to the earlier one), at least 1
-            k = np.clip(np.searchsorted(times, td), 1, N)
-            k = np.where(np.abs(times[k - 1] - td) <= np.abs(times[k] - td), k - 1, k)
-            touchdown_k[iu] = np.where(td <= times[-1], np.maximum(k, 1), -1)
         return TickData(
-            t=t, Tk=self.Tk, times=times, Ad=Ad, Bd=Bd, psi0=np.asarray(psi0, dtype=float),
+            t=t, Tk=self.Tk, times=tp["times"], Ad=tp["Ad"], Bd=tp["Bd"],
+            psi0=np.asarray(psi0, dtype=float),
             slot_step=T["slot_step"], slot_fixed=slot_fixed, slot_nominal=T["slot_nominal"],
-            r0=R[:, :2], Rw=R[:, 2:], xr0=X[:, :2], Xw=X[:, 2:], lo=lo, lo_slot=lo_slot, hi=hi,
+            r0=r0, Rw=tp["Rw"], xr0=xr0, Xw=tp["Xw"], lo=lo, lo_slot=lo_slot, hi=hi,
             hi_slot=hi_slot, reach_prev_slot=T["reach_prev_slot"], reach_prev=reach_prev,
-            reach_lo=T["reach_lo"], reach_hi=T["reach_hi"], touchdown_k=touchdown_k,
+            reach_lo=T["reach_lo"], reach_hi=T["reach_hi"], touchdown_k=tp["touchdown_k"],
             com_distance=self.sl.com_distance, hd_max=self._hd_max, h_max=self._h_max,
             hard_terminal=self._hard,
             hull_n=hull[0], hull_w=hull[1], hull_lo=hull[2], hull_hi=hull[3])

@@ -48,9 +48,11 @@ class MpcTick:
         self.plan = plan or FootstepPlan.from_scenario(s)
         self.height = height or HeightPlan.from_scenario(s, self.plan)
         self.builder = ProblemBuilder(s, self.plan, self.height)
+        self.builder.warm_up(self.plan.duration + s.sim.settle_time)
         b = self.builder
         factory = mpc_factory or (lambda: SparseDcmMpc(b.N, b.m, b.Tk, s.mpc.weights, b.mg,
-                                                       s.mpc.osqp_eps, free_slots=b.steps_on))
+                                                       s.mpc.osqp_eps, free_slots=b.steps_on,
+                                                       cmp=b.cmp_on))
         self.mpc = factory()
         self.footholds = self.plan.nominal.copy()
         self.memory = None          # (2, 3): hd, cop, H per axis at the current time (scaled)
@@ -77,20 +79,18 @@ class MpcTick:
             return self._hold(BAD_STATE)
         if self.memory is None:
             self.memory = self.initial_memory(t)
-        w = float(self.height.omega(t))
-        psi0 = np.zeros((2, 5))
-        for ax in range(2):
-            psi0[ax, XI] = com_state[ax] + com_state[3 + ax] / w
-            psi0[ax, X] = com_state[ax]
-            psi0[ax, [HD, COP, H]] = self.memory[ax]
+        hp = self.builder.time_part(t)["height"]
+        psi0 = np.empty((2, 5))
+        psi0[:, XI] = com_state[:2] + com_state[3:5] / hp["omega"]
+        psi0[:, X] = com_state[:2]
+        psi0[:, [HD, COP, H]] = self.memory
         d = self.builder.build(t, psi0, self.footholds)
         sol = self.mpc.solve(d)
         status = OK
         if sol.ok:
             self.last = sol
-            for i, j in enumerate(sol.slot_step):
-                if j >= 0:
-                    self.footholds[2 + j] = sol.slots[i]
+            used = sol.slot_step >= 0
+            self.footholds[2 + sol.slot_step[used]] = sol.slots[used]
             psi_now, psi_next = sol.psi[:, 0], sol.psi[:, 1]
         else:
             self.failures += 1
@@ -114,20 +114,17 @@ class MpcTick:
         return out
 
     def _outputs(self, t, psi_now, psi_next, status, sol) -> TickOutput:
-        h, mg = self.height, self.builder.mg
-        dt = self.builder.Tk[0]
-        c = h.g / (h.g + float(h.zdd(t + 0.5 * dt)))
+        hp = self.builder.time_part(t)["height"]
+        mg, z1 = self.builder.mg, hp["z1"]
         cop = 0.5 * (psi_now[:, COP] + psi_next[:, COP])
         hd = 0.5 * (psi_now[:, HD] + psi_next[:, HD])
-        z1, zd1 = float(h.z(t + dt)), float(h.zd(t + dt))
-        w1 = float(h.omega(t + dt))
-        steps = np.zeros((self.plan.n_steps, 3))
+        steps = np.empty((self.plan.n_steps, 3))
         steps[:, :2] = self.footholds[2:]
-        steps[:, 2] = h.ground
+        steps[:, 2] = self.height.ground
         return TickOutput(
-            dcm=np.array([psi_next[0, XI], psi_next[1, XI], z1 + zd1 / w1]),
+            dcm=np.array([psi_next[0, XI], psi_next[1, XI], z1 + hp["zd1"] / hp["w1"]]),
             com=np.array([psi_next[0, X], psi_next[1, X], z1]),
-            cop=cop, cmp=cop + c * hd, hdot=hdot_from_cmp_rates(hd * mg),
+            cop=cop, cmp=cop + hp["c"] * hd, hdot=hdot_from_cmp_rates(hd * mg),
             h=hdot_from_cmp_rates(psi_next[:, H] * mg), footsteps=steps, status=status,
             solve_time=sol.solve_time, iterations=sol.iterations,
             failures=self.failures, bad_states=self.bad_states)

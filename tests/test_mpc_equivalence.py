@@ -159,3 +159,30 @@ def test_folded_slots_solve_the_same_problem(recorded):
                                             states[:1])[1][0])
     r = replay(s, times, states)
     assert r["fallbacks"] == 0 and r["ticks_over_tolerance"] == 0, r["max_deviation"]
+
+
+@pytest.mark.parametrize("mode", ["cop+steps", "cop"])
+def test_layout_without_cmp_solves_the_same_problem(recorded, mode):
+    """CMP modulation off: the QP without hd and H states gives the decisions of the
+    full layout (where those states are bounded to zero), and the fast tick still
+    matches the condensed oracle with step adjustment. (In mode cop, OSQP at eps 1e-5
+    ends 1.4e-4 m from the tight solution on three ticks after this push, with either
+    layout: that mode is compared at eps 1e-8 only.)"""
+    s, times, states = recorded
+    s = dc.replace(s, mpc=dc.replace(s.mpc, mode=mode))
+    tick, seq = _tickdata_sequence(s, times, states)
+    b = tick.builder
+    assert not tick.mpc.lay.cmp and tick.mpc.lay.n == 2 * (3 * b.N + tick.mpc.lay.m)
+    full = SparseDcmMpc(b.N, b.m, b.Tk, s.mpc.weights, b.mg, 1e-8, free_slots=b.steps_on)
+    reduced = SparseDcmMpc(b.N, b.m, b.Tk, s.mpc.weights, b.mg, 1e-8, free_slots=b.steps_on,
+                           cmp=False)
+    assert full.lay.cmp and reduced.rows.n_rows < full.rows.n_rows
+    for d in seq[::3]:
+        a, c = full.solve(d), reduced.solve(d)
+        assert a.ok and c.ok, (a.status, c.status)
+        assert np.abs(a.psi[:, :, COP] - c.psi[:, :, COP]).max() < TOL
+        assert np.abs(a.slots - c.slots).max() < TOL
+        assert np.all(c.psi[:, :, HD] == 0.0)
+    if mode == "cop+steps":
+        r = replay(s, times, states)
+        assert r["fallbacks"] == 0 and r["ticks_over_tolerance"] == 0, r["max_deviation"]
