@@ -329,7 +329,7 @@ class ProblemBuilder:
         the latest solution's positions, used to order the feet in DSP bounds.
 
         Vectorised over the samples; equal (to round-off) to :func:`_build_reference`."""
-        N, m = self.N, self.m
+        m = self.m
         footholds = np.asarray(footholds, dtype=float)
         tp = self.time_part(t)
         T = tp["T"]
