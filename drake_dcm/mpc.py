@@ -639,32 +639,38 @@ class SparseDcmMpc:
         tm = self.timing
         t0 = time.perf_counter()
         sc = self.scaling
+        # The per-tick calls go to osqp's extension object directly: the Python
+        # wrapper's argument clipping (ours are finite already), result namespaces and
+        # derivative cache were measured at ~50 us a tick (4 % of it).
         if self.workspace is None:
             self._setup(Px, q, Ax, lo, hi)
             sc = self.scaling
+            solver = self.workspace._solver
         else:
             E = sc.E
-            self.workspace.update(q=q * sc.Dc, l=np.maximum(lo, -self.LOOSE) * E,
-                                  u=np.minimum(hi, self.LOOSE) * E, Px=Px * sc.fP, Ax=Ax * sc.fA)
+            solver = self.workspace._solver
+            solver.update_data_vec(q=q * sc.Dc, l=np.maximum(lo, -self.LOOSE) * E,
+                                   u=np.minimum(hi, self.LOOSE) * E)
+            solver.update_data_mat(P_x=Px * sc.fP, P_i=None, A_x=Ax * sc.fA, A_i=None)
         ws = self.workspace
         t1 = time.perf_counter()
         cold = self._prev is None
         if not cold:
             x0, y0 = self._warm(d)
-            ws.warm_start(x=x0 * sc.Dinv, y=y0 * sc.cE)
+            solver.warm_start(x0 * sc.Dinv, y0 * sc.cE)
         else:
             # A cold start (first tick, after a failure) has no earlier iterate to refine
             # over the next ticks: solve it tighter, so that it is as exact as the warm ones.
             ws.update_settings(eps_abs=self.eps * self.COLD_EPS, eps_rel=self.eps * self.COLD_EPS)
         t2 = time.perf_counter()
-        res = ws.solve(raise_error=False)
+        solver.solve()
         if cold:
             ws.update_settings(eps_abs=self.eps, eps_rel=self.eps)
         t3 = time.perf_counter()
-        info = res.info
+        info = solver.info
         self.last_info = info
-        x = np.asarray(res.x) * sc.D
-        y = np.asarray(res.y) * sc.Ec
+        x = np.asarray(solver.solution.x) * sc.D
+        y = np.asarray(solver.solution.y) * sc.Ec
         z = self._project(d, x)
         status = str(info.status)
         S = _osqp.SolverStatus
