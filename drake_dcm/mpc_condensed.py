@@ -83,7 +83,6 @@ class CondensedDcmMpc:
         prog = MathematicalProgram()
         zs = [prog.NewContinuousVariables(nz, f"gamma{ax}") for ax in range(2)]
         preds = []
-        used = d.slot_step >= 0
         K = self.gain(d)
         for ax in range(2):
             z = zs[ax]

@@ -6,7 +6,6 @@ import pytest
 
 from drake_dcm.diagrams.lipm import run_lipm
 from drake_dcm.dynamics import COP, HD, H, XI, X
-from drake_dcm.gait import distance_outside
 from drake_dcm.mpc import SparseDcmMpc
 from drake_dcm.results import make_log, summarize
 from drake_dcm.tick import FALLBACK, OK, MpcTick
@@ -104,8 +103,6 @@ class _FailingMpc(SparseDcmMpc):
 
 
 def test_failed_solve_uses_previous_plan_shifted(comparison):
-    b = None
-
     def factory():
         return _FailingMpc(tick.builder.N, tick.builder.m, tick.builder.Tk, comparison.mpc.weights,
                            tick.builder.mg, comparison.mpc.osqp_eps)
@@ -117,7 +114,6 @@ def test_failed_solve_uses_previous_plan_shifted(comparison):
     assert [o.status for o in outs[:4]] == [OK] * 4
     assert outs[4].status == FALLBACK and outs[5].status == FALLBACK and outs[6].status == OK
     assert outs[5].failures == 2
-    prev = tick_prev = None
     for o in outs:
         for v in (o.cop, o.cmp, o.hdot, o.dcm, o.footsteps):
             assert np.all(np.isfinite(v))
