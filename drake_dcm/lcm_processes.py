@@ -25,9 +25,11 @@ controller's clock, the commands' utime): the pair then runs at the pace of the
 slower process, for machines that cannot run the controller in real time.
 
 Transport. Off ``memq://`` each process talks to the network through
-:class:`LcmBridge` (python lcm, drained each step), because
+:class:`LcmBridge`, drained each step (``udpm://``: :mod:`drake_dcm.lcm_udp`, LCM's
+wire format on plain sockets; other URLs: python lcm), because
 ``DrakeLcm.HandleSubscriptions`` takes one datagram per call and loses messages at
-1 kHz when the loop is busy.
+1 kHz when the loop is busy. The bus taps only check the messages' wire layout and read their
+header fields (:mod:`drake_dcm.systems.lcm_wire`); the decoders validate and decode.
 
 Faults (robot side, on the ROBOT_STATE stream): ``--drop`` a random fraction of the
 messages, ``--latency`` a fixed delay, ``--cut-start/--cut-duration`` no messages at
@@ -54,6 +56,8 @@ import numpy as np
 from .diagrams.hardware import (COMMAND_CHANNEL, COMMAND_TIMEOUT, DEFAULT_LCM_URL,
                                 REARM_CHANNEL, STATE_CHANNEL, STATUS_CHANNEL,
                                 WATCHDOG_TIMEOUT)
+from .systems.lcm_robot_interface import MODE_NORMAL
+from .systems.lcm_wire import COMMAND, STATE, WireError
 
 FIRST_STATE_TIMEOUT = 30.0     # s wall, controller: wait this long for the first state
 HOLD_RESEND_PERIOD = 0.005     # s wall, robot-sim: initial state re-sent while waiting
@@ -88,22 +92,28 @@ def _quiet_stderr():
 
 
 class LcmBridge:
-    """The network side of a process: python ``lcm.LCM(url)`` <-> an in-process
-    ``DrakeLcm("memq://")`` (``local``) that the diagram uses.
+    """The network side of a process: the network bus (``udpm://``:
+    :class:`drake_dcm.lcm_udp.UdpmBus`; another LCM URL: python ``lcm.LCM(url)``) <->
+    an in-process ``DrakeLcm("memq://")`` (``local``) that the diagram uses.
 
     Why: ``DrakeLcm.HandleSubscriptions`` on ``udpm://`` hands over at most one
     datagram per call, so a 1 kHz loop that is busy (2 shared cores) loses about a
     quarter of the messages in the kernel (measured: 485 of 1770 received at one
-    call per 4 ms; python lcm, drained by ``handle_timeout(0)``, received 1788 of
-    1788). ``inbound`` channels are copied network -> local, ``outbound`` local ->
-    network (never both: udpm loops our own messages back)."""
+    call per 4 ms); draining the socket at every pump receives them all, and without
+    python lcm's receive thread, which woke for every datagram on the group (our own
+    looped-back ones too). ``inbound`` channels are copied network -> local,
+    ``outbound`` local -> network (never both: udpm loops our own messages back)."""
 
     def __init__(self, url: str, inbound, outbound):
-        import lcm as _lcm
         from pydrake.lcm import DrakeLcm
         try:
             with _quiet_stderr():
-                self.net = _lcm.LCM(url)
+                if url.startswith("udpm://"):
+                    from .lcm_udp import UdpmBus
+                    self.net = UdpmBus(url)
+                else:
+                    import lcm as _lcm
+                    self.net = _lcm.LCM(url)
         except Exception:  # noqa: BLE001
             raise _user_error(f"cannot open LCM URL {url!r} (bad scheme, address or port, "
                               "or no multicast route: ip route add 224.0.0.0/4 dev lo)")
@@ -177,6 +187,16 @@ def _ms(values):
            f"max {1e3 * v.max():.2f} ms (n={len(v)})"
 
 
+def _cpu_per_sim_s(proc) -> float:
+    """Process CPU time (user + sys, both threads) since the clock started, per
+    simulated second: what a real-time run needs of one core (wall time is noisy on
+    shared cores)."""
+    t = proc.root.get_time()
+    if not hasattr(proc, "cpu_start") or t <= 0:
+        return float("nan")
+    return (time.process_time() - proc.cpu_start) / t
+
+
 class _Interrupt:
     """SIGINT/SIGTERM -> a flag checked by the loops (counters still printed)."""
 
@@ -206,17 +226,18 @@ class _Interrupt:
 class ControllerProcess:
     """The controller side: build_hardware + its loop (first-state wait, re-arm,
     counters). Usable in-process (``memq://``) by tests: ``wait_first_state``,
-    ``start``, ``advance_to``, ``rearm``, ``counters``."""
+    ``start``, ``advance_to``, ``rearm``, ``counters``. ``log`` False (``controller``
+    without ``--log``): only the logger the counters need."""
 
     def __init__(self, scenario, lcm, watchdog_timeout=WATCHDOG_TIMEOUT, auto_rearm=False,
                  realtime_rate=None, options=None, scenario_ref=None, pace_to_robot=None,
-                 max_lead=MAX_LEAD, bridge=None):
+                 max_lead=MAX_LEAD, bridge=None, log=True):
         from pydrake.systems.analysis import Simulator
         from .diagrams.hardware import build_hardware
         self.lcm, self.bridge = lcm, bridge
         self.scenario_ref = scenario_ref or scenario.name
         self.diagram, self.parts = build_hardware(scenario, lcm, options=options,
-                                                  watchdog_timeout=watchdog_timeout)
+                                                  watchdog_timeout=watchdog_timeout, log=log)
         self.decoder = self.parts["decoder"]
         self.auto_rearm = auto_rearm
         self.sim = Simulator(self.diagram)
@@ -246,18 +267,18 @@ class ControllerProcess:
 
     # -- bus taps ---------------------------------------------------------------
     def _on_state(self, data):
-        from .lcmtypes import robot_state_t
+        # the wire layout only: the decoder validates and decodes the newest state
         try:
-            m = robot_state_t.decode(data)
-        except Exception:  # noqa: BLE001 - counted by the decoder
+            (utime, seq), *_ = STATE.parse(data)
+        except WireError:       # counted by the decoder
             return
-        self.state_seqs.append(int(m.seq))
+        self.state_seqs.append(seq)
         now = time.monotonic()
-        self.state_rx_wall[int(m.utime)] = now
+        self.state_rx_wall[utime] = now
         if self.started:
             if self._utime0 is None:
-                self._utime0 = int(m.utime)
-            self.robot_time = max(self.robot_time, (int(m.utime) - self._utime0) * 1e-6)
+                self._utime0 = utime
+            self.robot_time = max(self.robot_time, (utime - self._utime0) * 1e-6)
             self.last_state_wall = now
         if len(self.state_rx_wall) > 50000:
             self.state_rx_wall.pop(next(iter(self.state_rx_wall)))
@@ -269,24 +290,22 @@ class ControllerProcess:
 
     def _on_command(self, data):
         # our own commands (udpm loops back; memq delivers to every subscriber)
-        from .lcmtypes import robot_command_t
         try:
-            m = robot_command_t.decode(data)
-        except Exception:  # noqa: BLE001
+            _, _, state_utime = COMMAND.header(data)
+        except WireError:
             return
         self.commands += 1
-        if m.mode != robot_command_t.MODE_NORMAL:
+        if data[-1] != MODE_NORMAL:     # the mode is the last byte
             self.damping_commands += 1
-        t_rx = self.state_rx_wall.get(int(m.state_utime))
-        if t_rx is not None and self.started and m.state_utime > 0:
+        t_rx = self.state_rx_wall.get(state_utime)
+        if t_rx is not None and self.started and state_utime > 0:
             self.command_latency_wall.append(time.monotonic() - t_rx)
 
     # -- start-up ---------------------------------------------------------------
     def wait_first_state(self, timeout=FIRST_STATE_TIMEOUT, interrupt=None):
         """Block until a valid robot state arrived (UserError on a joint-name mismatch
         or after ``timeout`` s wall), load it into the decoder and start the clock."""
-        from .systems.lcm_robot_interface import JointMap, _check_joints, _decode, _Rejected
-        from .lcmtypes import robot_state_t
+        from .systems.lcm_robot_interface import JointMap, _parse, _Rejected
         jm = JointMap(self.parts["plant"])
         t0 = time.monotonic()
         while True:
@@ -299,21 +318,21 @@ class ControllerProcess:
                 pump(self.lcm, self.bridge, 10)
             data, self._first = self._first, None
             try:
-                msg = _decode(robot_state_t, data)
-                _check_joints(jm, msg, ("joint_position", "joint_velocity", "joint_torque"))
+                (utime, _), n, block, _, _ = _parse(STATE, data)
+                jm.wire_order(n, block)
             except _Rejected as rej:
                 if rej.kind in ("joint_count", "unknown_joint"):
-                    names = list(getattr(msg, "joint_name", []))
                     raise _user_error(
                         f"the robot's joints do not match the model: {rej} (robot sends "
-                        f"{len(names)} joints, the model has {jm.n})")
+                        f"{n} joints, the model has {jm.n})")
                 continue
             if self.decoder.preload(self.root, data):
-                self._utime0 = int(msg.utime)
+                self._utime0 = utime
                 break
         self.sim.Initialize()
         self.started = True
         self.wall_start = time.monotonic()
+        self.cpu_start = time.process_time()
 
     # -- running ----------------------------------------------------------------
     def tripped(self) -> bool:
@@ -403,12 +422,14 @@ class ControllerProcess:
                     latency_wall=np.asarray(self.command_latency_wall),
                     state_age=age - (age[0] if len(age) else 0.0),
                     realtime_factor=self.root.get_time() / max(wall, 1e-9),
+                    cpu_per_sim_s=_cpu_per_sim_s(self),
                     paced_wall_s=self.paced_wall)
 
     def print_counters(self, file=sys.stdout):
         c = self.counters()
         rej = {k: v for k, v in c["rejected"].items() if v}
-        print(f"controller: t = {c['t']:.3f} s (real-time factor {c['realtime_factor']:.2f}); "
+        print(f"controller: t = {c['t']:.3f} s (real-time factor {c['realtime_factor']:.2f}, "
+              f"CPU {c['cpu_per_sim_s']:.2f} s per s); "
               f"states seen {c['states_seen']}, accepted {c['states_accepted']} (the rest "
               f"superseded by a newer one before use), dropped {c['dropped']}, rejected "
               f"{sum(rej.values())} {rej}; watchdog trips "
@@ -433,7 +454,7 @@ def cmd_controller(args) -> int:
                            outbound=(COMMAND_CHANNEL, STATUS_CHANNEL, METADATA_CHANNEL))
     proc = ControllerProcess(s, lcm, bridge=bridge, watchdog_timeout=args.watchdog_timeout,
                              auto_rearm=args.auto_rearm, realtime_rate=args.realtime_rate,
-                             scenario_ref=args.scenario)
+                             scenario_ref=args.scenario, log=bool(args.log))
     plan = proc.parts["plan"]
     duration = args.duration if args.duration is not None else \
         plan.duration + proc.parts["scenario"].sim.settle_time
@@ -461,11 +482,12 @@ def cmd_controller(args) -> int:
 # ---------------------------------------------------------------------------------
 class RobotSimProcess:
     """The simulated robot behind LCM (build_robot_sim + hold-until-first-command,
-    fall monitor, counters)."""
+    fall monitor, counters). ``log`` False (``robot-sim`` without ``--log``): no probe
+    and no plant-side loggers, so no :meth:`log`."""
 
     def __init__(self, scenario, lcm, faults=None, command_timeout=COMMAND_TIMEOUT,
                  realtime_rate=None, options=None, log_period=None, bridge=None,
-                 sync=False, max_lag=MAX_LAG):
+                 sync=False, max_lag=MAX_LAG, log=True):
         from pydrake.systems.analysis import Simulator
         from pydrake.systems.framework import EventStatus
         from .diagrams.hardware import build_robot_sim, set_standing_start
@@ -474,7 +496,8 @@ class RobotSimProcess:
         self.lcm, self.bridge = lcm, bridge
         self.diagram, self.parts = build_robot_sim(scenario, lcm, options=options,
                                                    command_timeout=command_timeout,
-                                                   faults=faults, log_period=log_period)
+                                                   faults=faults, log_period=log_period,
+                                                   log=log)
         self.sim = Simulator(self.diagram)
         self.root = self.sim.get_mutable_context()
         self.pctx = set_standing_start(self.parts, self.root)
@@ -513,33 +536,31 @@ class RobotSimProcess:
         self.publisher = self.parts["state_publisher"]
 
     def _on_command(self, data):
-        from .lcmtypes import robot_command_t
         self.commands_seen += 1
         try:
-            m = robot_command_t.decode(data)
-        except Exception:  # noqa: BLE001 - counted by the decoder
+            (utime, _, state_utime), *_ = COMMAND.parse(data)
+        except WireError:       # counted by the decoder
             return
         self._first_command = True
-        su = int(m.utime) * 1e-6      # the controller's clock
+        su = utime * 1e-6      # the controller's clock
         if su > self.answered_time:
             self.answered_time = su
             self.answered_wall = time.monotonic()
-        t_tx = self.publisher.send_wall.get(int(m.state_utime))
+        t_tx = self.publisher.send_wall.get(state_utime)
         if t_tx is not None:
             self.latency_wall.append(time.monotonic() - t_tx)
 
     def hold_step(self, wait_s: float = HOLD_RESEND_PERIOD) -> bool:
         """One step of the hold: send the initial state (t = 0, next seq), handle the
         bus for up to ``wait_s``; True once a command was received."""
-        from .systems.lcm_robot_interface import JointMap, state_message
+        from .systems.lcm_robot_interface import JointMap, state_bytes
         if not hasattr(self, "_jm"):
             self._jm = JointMap(self.parts["plant"])
             self._x0 = self.parts["plant"].GetPositionsAndVelocities(self.pctx)
             self.hold_sent = 0
         if not self._first_command:
             self.hold_sent += 1
-            self.lcm.Publish(STATE_CHANNEL,
-                             state_message(self._jm, self._x0, 0, self.hold_sent).encode())
+            self.lcm.Publish(STATE_CHANNEL, state_bytes(self._jm, self._x0, 0, self.hold_sent))
             pump(self.lcm, self.bridge, int(round(1e3 * wait_s)))
         return self._first_command
 
@@ -555,14 +576,16 @@ class RobotSimProcess:
 
     def start(self):
         """Start the clock (after the hold): the state stream continues the hold's seq."""
-        from .systems.lcm_robot_interface import _Held, state_message
+        from .systems.lcm_robot_interface import RawLcmMessage, state_bytes
         if getattr(self, "hold_sent", 0):
             enc = self.parts["driver"]["systems"]["state_encoder"]
             ectx = enc.GetMyMutableContextFromRoot(self.root)
+            seq = self.hold_sent + 1
             ectx.get_mutable_abstract_state(0).set_value(
-                _Held(state_message(self._jm, self._x0, 0, self.hold_sent + 1)))
+                RawLcmMessage(seq, state_bytes(self._jm, self._x0, 0, seq)))
         self.sim.Initialize()
         self.wall_start = time.monotonic()
+        self.cpu_start = time.process_time()
         self.answered_wall = self.wall_start     # --sync waits from the start on
 
     def advance_to(self, t, interrupt=None):
@@ -607,13 +630,15 @@ class RobotSimProcess:
                     fell_at=self.fell_at, latency_wall=np.asarray(self.latency_wall),
                     latency_sim=lat[lat > 0],
                     realtime_factor=self.root.get_time() / max(wall, 1e-9),
+                    cpu_per_sim_s=_cpu_per_sim_s(self),
                     synced_wall_s=self.synced_wall)
 
     def print_counters(self, file=sys.stdout):
         c = self.counters()
         rej = {k: v for k, v in c["rejected"].items() if v}
         p = c["published"]
-        print(f"robot-sim: t = {c['t']:.3f} s (real-time factor {c['realtime_factor']:.2f}); "
+        print(f"robot-sim: t = {c['t']:.3f} s (real-time factor {c['realtime_factor']:.2f}, "
+              f"CPU {c['cpu_per_sim_s']:.2f} s per s); "
               f"states sent {p['sent']}, dropped {p['dropped']}, cut {p['cut']}, delayed "
               f"{p['delayed']}; commands received {c['commands_seen']}, accepted "
               f"{c['commands_accepted']}, rejected {sum(rej.values())} {rej}; in damping "
@@ -640,7 +665,8 @@ def cmd_robot_sim(args) -> int:
     proc = RobotSimProcess(s, lcm, bridge=bridge, faults=faults,
                            command_timeout=args.command_timeout,
                            realtime_rate=args.realtime_rate,
-                           log_period=0.002 if args.log else 0.01, sync=args.sync,
+                           log_period=0.002 if args.log else 0.01, log=bool(args.log),
+                           sync=args.sync,
                            max_lag=args.max_lag + args.latency)
     plan = proc.parts["plan"]
     duration = args.duration if args.duration is not None else \

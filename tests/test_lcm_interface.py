@@ -13,13 +13,13 @@ from pydrake.systems.lcm import LcmInterfaceSystem, LcmPublisherSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_dcm import robot
-from drake_dcm.lcmtypes import robot_command_t, robot_state_t
+from drake_dcm.lcmtypes import robot_command_t
 from drake_dcm.systems import lcm_faults as faults
 from drake_dcm.systems.lcm_robot_interface import (
     MODE_DAMPING, MODE_HOLD, MODE_NORMAL, REJECT_KINDS, ControllerStatusEncoder,
     JointMap, RawLcmMessage, RobotCommandDecoder, RobotCommandEncoder, RobotStateDecoder,
-    RobotStateEncoder, add_robot_lcm_driver, add_robot_lcm_interface, make_raw_subscriber,
-    state_message)
+    RobotStateEncoder, add_robot_lcm_driver, add_robot_lcm_interface, make_raw_publisher,
+    make_raw_subscriber, state_message)
 
 N = robot.NUM_JOINTS
 
@@ -111,9 +111,8 @@ def test_state_round_trip_through_lcm(plant, jmap):
                       ("left_foot_wrench", lw), ("right_foot_wrench", rw)):
         src = b.AddSystem(ConstantVectorSource(val))
         b.Connect(src.get_output_port(), enc.GetInputPort(name))
-    pub = b.AddSystem(LcmPublisherSystem.Make("ROBOT_STATE", lcm_type=robot_state_t, lcm=lcm,
-                                              publish_period=0.001))
-    b.Connect(enc.get_output_port(), pub.get_input_port())
+    pub = b.AddSystem(make_raw_publisher("ROBOT_STATE", lcm, 0.001))
+    b.Connect(enc.GetOutputPort("raw_message"), pub.get_input_port())
     sub = b.AddSystem(make_raw_subscriber("ROBOT_STATE", lcm))
     dec = b.AddSystem(RobotStateDecoder(plant))
     b.Connect(sub.get_output_port(), dec.GetInputPort("lcm_message"))
@@ -130,7 +129,7 @@ def test_state_round_trip_through_lcm(plant, jmap):
     assert dec.GetOutputPort("accepted_count").Eval(ctx)[0] >= 40
     assert not counts(dec.rejection_counts(sim.get_context()))
     # the wire message itself: world-frame base, named joints
-    msg = enc.get_output_port().Eval(enc.GetMyContextFromRoot(sim.get_context()))
+    msg = enc.GetOutputPort("lcm_message").Eval(enc.GetMyContextFromRoot(sim.get_context()))
     assert list(msg.joint_name) == robot.JOINT_NAMES
     np.testing.assert_array_equal(msg.base_orientation, x[:4])
     np.testing.assert_array_equal(msg.base_angular_velocity, x[27:30])

@@ -67,10 +67,12 @@ def controller_plant(s) -> MultibodyPlant:
 
 def build_hardware(scenario, lcm=DEFAULT_LCM_URL, options: HumanoidOptions | None = None,
                    watchdog_timeout: float = WATCHDOG_TIMEOUT, mpc_factory=None,
-                   add_interface_system: bool = True, log_period: float | None = None):
+                   add_interface_system: bool = True, log_period: float | None = None,
+                   log: bool = True):
     """The controller subdiagram with the LCM interface in place of the plant.
     Returns (diagram, parts); ``parts["decoder"].rearm(root_context)`` re-arms the
-    watchdog. ``log_period`` None: ``options.log_period``."""
+    watchdog. ``log_period`` None: ``options.log_period``. ``log`` False: only the
+    ``state_utime`` logger (the counters' state age), none of the others."""
     opt = options or HumanoidOptions()
     s, notes = humanoid_scenario(scenario)
     plan = FootstepPlan.from_scenario(s)
@@ -92,17 +94,19 @@ def build_hardware(scenario, lcm=DEFAULT_LCM_URL, options: HumanoidOptions | Non
         b.Connect(ctl.GetOutputPort(out), io[f"status_{st}"])
     systems = io["systems"]
     lp = opt.log_period if log_period is None else log_period
-    loggers = {
-        "state_utime": LogVectorOutput(io["state_utime"], b, lp),
-        "watchdog": LogVectorOutput(io["watchdog_tripped"], b, lp),
-        "command_mode": LogVectorOutput(io["command_mode"], b, lp),
-        "com_state": LogVectorOutput(ctl.GetOutputPort("com_state"), b, lp),
-        "tau": LogVectorOutput(ctl.GetOutputPort("joint_torques"), b, lp),
-        "wbc_status": LogVectorOutput(ctl.GetOutputPort("wbc_status"), b, opt.wbc_period),
-    }
-    for name in ("desired_dcm", "desired_cop", "desired_cmp", "desired_hdot", "footsteps"):
-        loggers["mpc_" + name] = LogVectorOutput(ctl.GetOutputPort(name), b, s.mpc.period)
-    loggers["mpc_status"] = LogVectorOutput(ctl.GetOutputPort("mpc_status"), b, s.mpc.period)
+    loggers = {"state_utime": LogVectorOutput(io["state_utime"], b, lp)}
+    if log:
+        for name, port, period in (
+                ("watchdog", io["watchdog_tripped"], lp),
+                ("command_mode", io["command_mode"], lp),
+                ("com_state", ctl.GetOutputPort("com_state"), lp),
+                ("tau", ctl.GetOutputPort("joint_torques"), lp),
+                ("wbc_status", ctl.GetOutputPort("wbc_status"), opt.wbc_period),
+                ("mpc_status", ctl.GetOutputPort("mpc_status"), s.mpc.period),
+                *((f"mpc_{n}", ctl.GetOutputPort(n), s.mpc.period) for n in (
+                    "desired_dcm", "desired_cop", "desired_cmp", "desired_hdot",
+                    "footsteps"))):
+            loggers[name] = LogVectorOutput(port, b, period)
     diagram = b.Build()
     diagram.set_name("hardware_controller")
     parts = dict(scenario=s, notes=notes, plan=plan, height=height, plant=plant, lcm=lcm,
@@ -115,10 +119,13 @@ def build_hardware(scenario, lcm=DEFAULT_LCM_URL, options: HumanoidOptions | Non
 
 def build_robot_sim(scenario, lcm=DEFAULT_LCM_URL, options: HumanoidOptions | None = None,
                     command_timeout: float = COMMAND_TIMEOUT, faults=None,
-                    add_interface_system: bool = True, log_period: float | None = None):
+                    add_interface_system: bool = True, log_period: float | None = None,
+                    log: bool = True):
     """The simulated humanoid (as in build_humanoid: SAP at ``sim.plant_period``, ground,
     the scenario's push) behind the LCM robot driver. ``faults``:
     :class:`drake_dcm.systems.lcm_faults.StreamFaults` on the ROBOT_STATE stream.
+    ``log`` False: no probe and no plant-side loggers (:func:`robot_sim_log` needs
+    them), only the driver's (command timeout, mode, latency), which the counters use.
     Returns (diagram, parts); set the standing start with :func:`set_standing_start`."""
     opt = options or HumanoidOptions()
     s, notes = humanoid_scenario(scenario)
@@ -143,23 +150,26 @@ def build_robot_sim(scenario, lcm=DEFAULT_LCM_URL, options: HumanoidOptions | No
         plant, plant.GetBodyByName(robot.TORSO_BODY)))
     b.Connect(push.get_output_port(), p2f.get_input_port())
     b.Connect(p2f.get_output_port(), plant.get_applied_spatial_force_input_port())
-    probe = b.AddNamedSystem("probe", HumanoidProbe(plant))
-    b.Connect(state, probe.GetInputPort("plant_state"))
-    b.Connect(plant.get_contact_results_output_port(), probe.GetInputPort("contact_results"))
-    b.Connect(push.get_output_port(), probe.GetInputPort("push_force"))
-    zeros = b.AddSystem(ConstantVectorSource(np.zeros(24)))
-    b.Connect(zeros.get_output_port(), probe.GetInputPort("qp_contact_forces"))
     lp = opt.log_period if log_period is None else log_period
     cdec = drv["systems"]["command_decoder"]
     loggers = {
-        "probe": LogVectorOutput(probe.get_output_port(), b, lp),
-        "state": LogVectorOutput(state, b, lp),
-        "tau": LogVectorOutput(drv["actuation"], b, lp),
-        "force": LogVectorOutput(push.get_output_port(), b, lp),
         "command_timed_out": LogVectorOutput(drv["command_timed_out"], b, lp),
         "command_mode": LogVectorOutput(drv["command_mode"], b, lp),
         "command_latency": LogVectorOutput(cdec.GetOutputPort("command_latency"), b, lp),
     }
+    probe = None
+    if log:
+        probe = b.AddNamedSystem("probe", HumanoidProbe(plant))
+        b.Connect(state, probe.GetInputPort("plant_state"))
+        b.Connect(plant.get_contact_results_output_port(),
+                  probe.GetInputPort("contact_results"))
+        b.Connect(push.get_output_port(), probe.GetInputPort("push_force"))
+        zeros = b.AddSystem(ConstantVectorSource(np.zeros(24)))
+        b.Connect(zeros.get_output_port(), probe.GetInputPort("qp_contact_forces"))
+        loggers.update(probe=LogVectorOutput(probe.get_output_port(), b, lp),
+                       state=LogVectorOutput(state, b, lp),
+                       tau=LogVectorOutput(drv["actuation"], b, lp),
+                       force=LogVectorOutput(push.get_output_port(), b, lp))
     diagram = b.Build()
     diagram.set_name("robot_sim")
     parts = dict(scenario=s, notes=notes, plan=plan, height=height, plant=plant,

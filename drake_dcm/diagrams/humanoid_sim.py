@@ -52,7 +52,7 @@ from pydrake.multibody.plant import (AddMultibodyPlantSceneGraph, ContactModel,
                                      DiscreteContactApproximation,
                                      ExternallyAppliedSpatialForce)
 from pydrake.systems.analysis import Simulator
-from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem
+from pydrake.systems.framework import DiagramBuilder, EventStatus, LeafSystem, ValueProducer
 from pydrake.systems.primitives import LogVectorOutput
 
 from .. import robot
@@ -119,23 +119,36 @@ def humanoid_scenario(s: Scenario) -> tuple[Scenario, list[str]]:
 
 class PushToSpatialForce(LeafSystem):
     """Input ``force`` (3, world) -> output ``spatial_forces`` (abstract list of one
-    ExternallyAppliedSpatialForce on ``body`` at its centre of mass)."""
+    ExternallyAppliedSpatialForce on ``body`` at its centre of mass).
+
+    The plant evaluates the output every step and the force is piecewise constant
+    (zero, then the push): the list is built once per distinct force value."""
 
     def __init__(self, plant, body):
         super().__init__()
         self._body = body
         self._p_BoBcm = body.default_com()
+        self._made = {}
         self.DeclareVectorInputPort("force", 3)
         self.DeclareAbstractOutputPort(
             "spatial_forces", lambda: AbstractValue.Make([ExternallyAppliedSpatialForce()]),
             self._calc)
 
+    def _forces(self, force: np.ndarray) -> list:
+        key = force.tobytes()
+        made = self._made.get(key)
+        if made is None:
+            if len(self._made) > 16:
+                self._made.clear()
+            f = ExternallyAppliedSpatialForce()
+            f.body_index = self._body.index()
+            f.p_BoBq_B = self._p_BoBcm
+            f.F_Bq_W = SpatialForce(np.zeros(3), force.copy())
+            made = self._made[key] = [f]
+        return made
+
     def _calc(self, context, output):
-        f = ExternallyAppliedSpatialForce()
-        f.body_index = self._body.index()
-        f.p_BoBq_B = self._p_BoBcm
-        f.F_Bq_W = SpatialForce(np.zeros(3), np.asarray(self.get_input_port(0).Eval(context)))
-        output.set_value([f])
+        output.set_value(self._forces(self.get_input_port(0).Eval(context)))
 
 
 class DcmTrackingLaw(LeafSystem):
@@ -153,25 +166,27 @@ class DcmTrackingLaw(LeafSystem):
     def __init__(self, height: HeightPlan, mpc_period: float, k_dcm: float = DCM_GAIN):
         super().__init__()
         self.h, self.T, self.k = height, float(mpc_period), float(k_dcm)
-        self._cache = None
         self._cs = self.DeclareVectorInputPort("com_state", 6)
         self._dcm = self.DeclareVectorInputPort("desired_dcm", 3)
         self._cmp = self.DeclareVectorInputPort("desired_cmp", 2)
+        # the four outputs come from one evaluation (time and the three inputs)
+        self._entry = self.DeclareCacheEntry(
+            "dcm tracking law", ValueProducer(allocate=lambda: AbstractValue.Make(()),
+                                              calc=self._calc_law))
         for name, i in (("desired_com", 0), ("desired_com_vel", 1), ("desired_com_acc", 2),
                         ("cmp_command", 3)):
-            self.DeclareVectorOutputPort(name, 3, lambda c, o, i=i: o.SetFromVector(self.law(c)[i]))
+            self.DeclareVectorOutputPort(
+                name, 3, lambda c, o, i=i: o.SetFromVector(self._entry.Eval(c)[i]),
+                prerequisites_of_calc={self._entry.ticket()})
 
     def law(self, context):
-        t = context.get_time()
-        x = np.asarray(self._cs.Eval(context))
-        cmp = np.asarray(self._cmp.Eval(context))
-        xi1 = np.asarray(self._dcm.Eval(context))
-        key = (t, x.tobytes(), cmp.tobytes(), xi1.tobytes())
-        if self._cache is not None and self._cache[0] == key:
-            return self._cache[1]
-        out = self._law(t, x, cmp, xi1)
-        self._cache = (key, out)
-        return out
+        """(desired_com, desired_com_vel, desired_com_acc, cmp_command) at ``context``."""
+        return self._entry.Eval(context)
+
+    def _calc_law(self, context, value):
+        value.set_value(self._law(context.get_time(), np.asarray(self._cs.Eval(context)),
+                                  np.asarray(self._cmp.Eval(context)),
+                                  np.asarray(self._dcm.Eval(context))))
 
     def _law(self, t, x, cmp, xi1):
         c, cd = x[:3], x[3:]
@@ -188,7 +203,7 @@ class DcmTrackingLaw(LeafSystem):
         com_des = np.array([c[0], c[1], float(h.z(t))])
         vel_des = np.array([cd[0], cd[1], float(h.zd(t))])
         out = (com_des, vel_des, acc, cmp_cmd)
-        if not all(np.all(np.isfinite(v)) for v in out):
+        if not np.isfinite(np.concatenate(out)).all():
             z = np.zeros(3)
             return (np.nan_to_num(com_des), z, z, z)
         return out
@@ -260,10 +275,10 @@ class HdotTo3(LeafSystem):
     def __init__(self, gain: float = 1.0, name: str = "desired_hdot"):
         super().__init__()
         self.g = gain
-        self.DeclareVectorInputPort(name, 2)
+        u = self.DeclareVectorInputPort(name, 2)
         self.DeclareVectorOutputPort(
             name + "3", 3, lambda c, o: o.SetFromVector(
-                self.g * np.append(self.get_input_port(0).Eval(c), 0.0)))
+                self.g * np.append(u.Eval(c), 0.0)), prerequisites_of_calc={u.ticket()})
 
 
 class HumanoidProbe(LeafSystem):

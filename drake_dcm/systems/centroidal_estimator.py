@@ -51,20 +51,25 @@ class CentroidalStateEstimator(LeafSystem):
         self._g = float(np.linalg.norm(plant.gravity_field().gravity_vector())) or GRAVITY
         nx = plant.num_positions() + plant.num_velocities()
         self._state_port = self.DeclareVectorInputPort("plant_state", nx)
-        self.DeclareVectorOutputPort("com_state", 6, self._calc_com)
-        self.DeclareVectorOutputPort("centroidal_angular_momentum", 3, self._calc_h)
-        self.DeclareVectorOutputPort("dcm", 3, self._calc_dcm)
-        self.DeclareVectorOutputPort("contact_state", 2, self._calc_contact)
-        self.DeclareVectorOutputPort("pelvis_pose", 7, self._calc_pelvis)
-        self.DeclareVectorOutputPort("sole_positions", 6, self._calc_soles)
+        # functions of the plant state only: not recomputed when just the time changes
+        x_only = {self._state_port.ticket()}
+        for name, size, calc in (("com_state", 6, self._calc_com),
+                                 ("centroidal_angular_momentum", 3, self._calc_h),
+                                 ("dcm", 3, self._calc_dcm),
+                                 ("contact_state", 2, self._calc_contact),
+                                 ("pelvis_pose", 7, self._calc_pelvis),
+                                 ("sole_positions", 6, self._calc_soles)):
+            self.DeclareVectorOutputPort(name, size, calc, prerequisites_of_calc=x_only)
         self._cached_x = None
 
     # -- helpers -------------------------------------------------------------
     def _update(self, context):
+        # the six outputs share one plant context, set when the state changes
         x = self._state_port.Eval(context)
-        if self._cached_x is None or not np.array_equal(x, self._cached_x):
+        key = x.tobytes()
+        if key != self._cached_x:
             self._plant.SetPositionsAndVelocities(self._ctx, x)
-            self._cached_x = np.array(x, copy=True)
+            self._cached_x = key
         return self._ctx
 
     def com(self, ctx):

@@ -94,6 +94,7 @@ import dataclasses as _dataclasses
 import time as _time
 
 import numpy as _np
+from pydrake.common.value import AbstractValue as _AbstractValue
 from pydrake.systems.framework import LeafSystem as _LeafSystem
 
 
@@ -122,15 +123,16 @@ class StreamFaults:
 
 class FaultyLcmPublisher(_LeafSystem):
     """A periodic LCM publisher (like ``LcmPublisherSystem``) that injects
-    :class:`StreamFaults`: input ``lcm_message`` (abstract, an LCM message object
-    with ``encode()``); every ``period`` the current message is encoded and then
+    :class:`StreamFaults`: input ``lcm_message`` (abstract, a
+    :class:`~drake_dcm.systems.lcm_robot_interface.RawLcmMessage` of a type whose
+    first field is ``int64 utime``); every ``period`` the current message is
     dropped, held back for ``latency`` or sent. Counters (python attributes):
     ``sent``, ``dropped``, ``cut``, ``delayed``; ``send_wall`` maps the message's
     ``utime`` to the wall-clock time it was sent (for latency measurements,
     last 20000 kept)."""
 
-    def __init__(self, channel: str, lcm, period: float, faults: StreamFaults | None,
-                 model_value):
+    def __init__(self, channel: str, lcm, period: float, faults: StreamFaults | None):
+        from drake_dcm.systems.lcm_robot_interface import RawLcmMessage
         super().__init__()
         self.set_name(f"faulty_publisher_{channel}")
         self.channel, self.lcm, self.period = channel, lcm, float(period)
@@ -140,7 +142,8 @@ class FaultyLcmPublisher(_LeafSystem):
         self.sent = self.dropped = self.cut = self.delayed = 0
         self.send_wall = {}
         self._order = _collections.deque()
-        self._in = self.DeclareAbstractInputPort("lcm_message", model_value)
+        self._in = self.DeclareAbstractInputPort("lcm_message",
+                                                 _AbstractValue.Make(RawLcmMessage()))
         self.DeclarePeriodicPublishEvent(self.period, 0.0, self._publish)
 
     def _send(self, utime, data):
@@ -154,9 +157,8 @@ class FaultyLcmPublisher(_LeafSystem):
     def _publish(self, context):
         t = context.get_time()
         f = self.faults
-        msg = self._in.Eval(context)
-        data = msg.encode()
-        utime = int(getattr(msg, "utime", 0))
+        data = self._in.Eval(context).data
+        utime = int.from_bytes(data[8:16], "big", signed=True)   # after the fingerprint
         if f.in_cut(t):
             self.cut += 1
         elif f.drop > 0 and self._rng.random() < f.drop:

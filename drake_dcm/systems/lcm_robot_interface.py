@@ -14,6 +14,11 @@ Robot-driver side (:func:`add_robot_lcm_driver`, e.g. a simulated robot behind L
     ROBOT_COMMAND ─▶ RobotCommandDecoder (joint PD) ─▶ actuation
     plant_state ─▶ RobotStateEncoder ─▶ LcmPublisherSystem (1 kHz) ─▶ ROBOT_STATE
 
+Wire format. The encoders write, and the decoders read, the bytes of
+robot_state_t / robot_command_t directly (:mod:`drake_dcm.systems.lcm_wire`, identical
+to the generated ``encode()``); the encoders' ``raw_message`` ports feed
+:func:`make_raw_publisher`, their ``lcm_message`` ports give the message objects.
+
 Validation. Subscribers use :class:`RawLcmSerializer`, so the decoders receive the
 raw bytes and decode them themselves: a message of the wrong type on a channel
 (fingerprint mismatch), a truncated one, a wrong joint count, an unknown or repeated
@@ -43,7 +48,6 @@ joint order is accepted on the wire; inside the diagram the vectors follow the p
 """
 from __future__ import annotations
 
-import dataclasses
 import logging
 import math
 from dataclasses import dataclass
@@ -58,6 +62,7 @@ from pydrake.systems.lcm import (LcmInterfaceSystem, LcmPublisherSystem,
 
 from drake_dcm import robot
 from drake_dcm.lcmtypes import controller_status_t, robot_command_t, robot_state_t
+from drake_dcm.systems.lcm_wire import COMMAND, STATE, WireError, block_names, name_block
 
 logger = logging.getLogger(__name__)
 
@@ -79,6 +84,16 @@ def _shared_deepcopy(self, memo):
     memories below are never mutated in place, so sharing them is safe and saves
     most of the Python time of a 1 kHz LCM loop."""
     return self
+
+
+def _evolve(mem, **changes):
+    """``dataclasses.replace`` for the frozen memories below, without re-running
+    ``__init__`` (they have no ``__post_init__``): it costs a tenth, and the decoders
+    call it several times per message."""
+    new = object.__new__(type(mem))
+    new.__dict__.update(mem.__dict__)
+    new.__dict__.update(changes)
+    return new
 
 
 @dataclass(frozen=True)
@@ -136,6 +151,12 @@ def make_raw_subscriber(channel: str, lcm) -> LcmSubscriberSystem:
     return LcmSubscriberSystem(channel, RawLcmSerializer(), lcm)
 
 
+def make_raw_publisher(channel: str, lcm, period: float) -> LcmPublisherSystem:
+    """LcmPublisherSystem on ``channel`` publishing a :class:`RawLcmMessage` input (the
+    encoders' ``raw_message``) every ``period``."""
+    return LcmPublisherSystem(channel, RawLcmSerializer(), lcm, period)
+
+
 def _as_drake_lcm(lcm):
     return DrakeLcm(lcm) if isinstance(lcm, str) else lcm
 
@@ -177,6 +198,8 @@ class JointMap:
         if sorted(self.u_index) != list(range(self.nu)):
             raise ValueError("joint_names must cover every actuator exactly once")
         self.index_of = {n: i for i, n in enumerate(self.names)}
+        self.name_block = name_block(self.names)     # the names as encoded on the wire
+        self._orders = {}
         self.limits = np.asarray(plant.GetEffortUpperLimits(), dtype=float)
         self.limits = np.where(np.isfinite(self.limits), self.limits, np.inf)
         body = get(plant.GetBodyByName, base_body)
@@ -197,6 +220,33 @@ class JointMap:
         out[self.u_index[order]] = values
         return out
 
+    def wire_order(self, n: int, block: bytes):
+        """(q index, v index into [q, v], actuator index) of each joint of a message
+        with the encoded name ``block`` of ``n`` names; _Rejected if the names are
+        not utf-8 (malformed), not ``self.n`` (joint_count) or not exactly the model's
+        joints (unknown_joint). Cached by block: the names of a stream never change."""
+        hit = self._orders.get(block)
+        if hit is None:
+            if len(self._orders) > 64:
+                self._orders.clear()
+            hit = self._orders[block] = self._wire_order(n, block)
+        if isinstance(hit[0], str):
+            raise _Rejected(*hit)
+        return hit
+
+    def _wire_order(self, n, block):
+        try:
+            names = block_names(block, n)
+        except UnicodeDecodeError:
+            return ("malformed", "joint name is not utf-8")
+        if n != self.n:
+            return ("joint_count", f"{n} joints, expected {self.n}")
+        if set(names) != self.name_set or len(set(names)) != self.n:
+            bad = sorted(set(names) - self.name_set) or ["(repeated name)"]
+            return ("unknown_joint", f"unknown joint names {bad}")
+        order = self.order_of(names)
+        return (self.q_index[order], self.nq + self.v_index[order], self.u_index[order])
+
 
 def default_damping_gains(joint_names=None, leg: float = 20.0, upper: float = 5.0):
     """Damping gains (N.m.s/rad) of the safe DAMPING mode, in ``joint_names`` order."""
@@ -204,32 +254,37 @@ def default_damping_gains(joint_names=None, leg: float = 20.0, upper: float = 5.
     return np.array([leg if n[2:] in robot.LEG_JOINTS else upper for n in names])
 
 
+def state_bytes(jmap: JointMap, x, utime: int, seq: int, joint_torques=None,
+                left_foot_wrench=None, right_foot_wrench=None) -> bytes:
+    """The encoded robot_state_t of a plant state ``x`` (joints in ``jmap.names``
+    order, ``joint_torques`` in actuator order; missing torques / wrenches are 0)."""
+    x = np.asarray(x, dtype=float)
+    n, nq = jmap.n, jmap.nq
+    vals = np.zeros(3 * n + 25)
+    vals[:n] = x[jmap.q_index]
+    vals[n:2 * n] = x[nq + jmap.v_index]
+    if joint_torques is not None:
+        vals[2 * n:3 * n] = np.asarray(joint_torques, float)[jmap.u_index]
+    base = vals[3 * n:]
+    if jmap.base_q is not None:
+        base[0:3] = x[jmap.base_q + 4:jmap.base_q + 7]
+        base[3:7] = x[jmap.base_q:jmap.base_q + 4]
+        base[7:10] = x[jmap.base_v + 3:jmap.base_v + 6]
+        base[10:13] = x[jmap.base_v:jmap.base_v + 3]
+    else:
+        base[3] = 1.0
+    if left_foot_wrench is not None:
+        base[13:19] = left_foot_wrench
+    if right_foot_wrench is not None:
+        base[19:25] = right_foot_wrench
+    return STATE.join((int(utime), int(seq)), n, jmap.name_block, vals)
+
+
 def state_message(jmap: JointMap, x, utime: int, seq: int, joint_torques=None,
                   left_foot_wrench=None, right_foot_wrench=None) -> robot_state_t:
-    """Build a robot_state_t from a plant state ``x`` (joints in ``jmap.names`` order,
-    ``joint_torques`` in actuator order)."""
-    x = np.asarray(x, dtype=float)
-    q, v = x[:jmap.nq], x[jmap.nq:]
-    msg = robot_state_t()
-    msg.utime, msg.seq = int(utime), int(seq)
-    msg.num_joints = jmap.n
-    msg.joint_name = list(jmap.names)
-    msg.joint_position = q[jmap.q_index].tolist()
-    msg.joint_velocity = v[jmap.v_index].tolist()
-    tau = np.zeros(jmap.nu) if joint_torques is None else np.asarray(joint_torques, float)
-    msg.joint_torque = tau[jmap.u_index].tolist()
-    if jmap.base_q is not None:
-        msg.base_orientation = q[jmap.base_q:jmap.base_q + 4].tolist()
-        msg.base_position = q[jmap.base_q + 4:jmap.base_q + 7].tolist()
-        msg.base_angular_velocity = x[jmap.base_v:jmap.base_v + 3].tolist()
-        msg.base_linear_velocity = x[jmap.base_v + 3:jmap.base_v + 6].tolist()
-    else:
-        msg.base_orientation = [1.0, 0.0, 0.0, 0.0]
-    msg.left_foot_wrench = list(np.zeros(6) if left_foot_wrench is None
-                                else np.asarray(left_foot_wrench, float))
-    msg.right_foot_wrench = list(np.zeros(6) if right_foot_wrench is None
-                                 else np.asarray(right_foot_wrench, float))
-    return msg
+    """:func:`state_bytes` as a robot_state_t object."""
+    return robot_state_t.decode(state_bytes(jmap, x, utime, seq, joint_torques,
+                                            left_foot_wrench, right_foot_wrench))
 
 
 # ---------------------------------------------------------------------------------
@@ -250,43 +305,34 @@ def _unwrap(value):
     if value is None:
         return None, None
     try:
-        return value.encode(), value
+        data = value.encode()
+        return data, data
     except Exception:  # noqa: BLE001 - any foreign object: identify it by identity
         return id(value), value
 
 
-def _decode(lcm_type, payload):
-    if isinstance(payload, (bytes, bytearray)):
+def _parse(layout, payload):
+    """``layout.parse`` of an encoded payload (or of a message object of the layout's
+    type); any failure is a _Rejected malformed."""
+    if isinstance(payload, layout.lcm_type):
         try:
-            msg = lcm_type.decode(bytes(payload))
-        except Exception as e:  # noqa: BLE001 - fingerprint / truncation / garbage
-            raise _Rejected("malformed", f"cannot decode as {lcm_type.__name__} "
-                                         f"({type(e).__name__}: {e})") from None
-        if len(msg.encode()) != len(payload):
-            raise _Rejected("malformed", "trailing bytes after the message")
-        return msg
-    if isinstance(payload, lcm_type):
-        return payload
-    raise _Rejected("malformed", f"expected {lcm_type.__name__}, "
-                                 f"got {type(payload).__name__}")
+            payload = payload.encode()
+        except Exception as e:  # noqa: BLE001 - inconsistent array lengths, bad types
+            raise _Rejected("malformed", f"cannot encode ({type(e).__name__}: {e})") from None
+    if not isinstance(payload, (bytes, bytearray)):
+        raise _Rejected("malformed", f"expected {layout.lcm_type.__name__}, "
+                                     f"got {type(payload).__name__}")
+    try:
+        return layout.parse(payload)
+    except WireError as e:
+        raise _Rejected("malformed", f"cannot decode as {layout.lcm_type.__name__} "
+                                     f"({e})") from None
 
 
-def _check_joints(jmap: JointMap, msg, array_fields):
-    if msg.num_joints != jmap.n or len(msg.joint_name) != jmap.n or any(
-            len(getattr(msg, f)) != jmap.n for f in array_fields):
-        raise _Rejected("joint_count", f"{msg.num_joints} joints, expected {jmap.n}")
-    names = list(msg.joint_name)
-    if set(names) != jmap.name_set or len(set(names)) != jmap.n:
-        bad = sorted(set(names) - jmap.name_set) or ["(repeated name)"]
-        raise _Rejected("unknown_joint", f"unknown joint names {bad}")
-    return jmap.order_of(names)
-
-
-def _check_finite(msg, fields):
-    for f in fields:
-        a = np.asarray(getattr(msg, f), dtype=float)
-        if not np.all(np.isfinite(a)):
-            raise _Rejected("non_finite", f"non-finite value in {f}")
+def _check_finite(layout, values, n):
+    if not np.isfinite(values).all():
+        i = int(np.flatnonzero(~np.isfinite(values))[0])
+        raise _Rejected("non_finite", f"non-finite value in {layout.field_of(i, n)}")
 
 
 def _check_seq(seq, last_seq):
@@ -328,7 +374,7 @@ class _Decoder(_ValidatingSystem):
     ``counts`` and ``last_valid_time``; subclasses provide ``_msg_port`` and ``_accept``."""
 
     def _on_init(self, context, state):
-        mem = dataclasses.replace(self._mem(context), last_valid_time=context.get_time())
+        mem = _evolve(self._mem(context), last_valid_time=context.get_time())
         state.get_mutable_abstract_state(0).set_value(mem)
 
     def _ignored(self, mem, rej) -> bool:
@@ -350,13 +396,13 @@ class _Decoder(_ValidatingSystem):
             if self._msg_port.HasValue(context) else (None, None)
         if key is None or key == mem.key:
             return mem
-        mem = dataclasses.replace(mem, key=key)
+        mem = _evolve(mem, key=key)
         try:
             return self._accept(mem, payload, t)
         except _Rejected as rej:
             if self._ignored(mem, rej):
                 return mem
-            return dataclasses.replace(mem, counts=self._count(mem.counts, rej, t))
+            return _evolve(mem, counts=self._count(mem.counts, rej, t))
 
 
 # ---------------------------------------------------------------------------------
@@ -380,11 +426,6 @@ class _StateMemory:
     trips: int = 0
     last_trip_time: float | None = None
     __deepcopy__ = _shared_deepcopy
-
-
-_STATE_FLOAT_FIELDS = ("joint_position", "joint_velocity", "joint_torque", "base_position",
-                       "base_orientation", "base_linear_velocity", "base_angular_velocity",
-                       "left_foot_wrench", "right_foot_wrench")
 
 
 class RobotStateDecoder(_Decoder):
@@ -464,46 +505,46 @@ class RobotStateDecoder(_Decoder):
         rearm_in = float(self._optional(self._rearm_port, context, [0.0])[0])
         if rearm_in > 0.5 >= mem.rearm_prev:
             mem = self._rearmed(mem, t)
-        mem = dataclasses.replace(mem, rearm_prev=rearm_in)
+        if rearm_in != mem.rearm_prev:
+            mem = _evolve(mem, rearm_prev=rearm_in)
         if not mem.tripped and t - mem.last_valid_time > self.timeout + 1e-9:
             logger.warning("%s: watchdog tripped at t=%.4f: no valid robot state for "
                            "%.4f s (timeout %.4f s)", self.get_name(), t,
                            t - mem.last_valid_time, self.timeout)
-            mem = dataclasses.replace(mem, tripped=True, trips=mem.trips + 1,
-                                      last_trip_time=t)
+            mem = _evolve(mem, tripped=True, trips=mem.trips + 1, last_trip_time=t)
         state.get_mutable_abstract_state(0).set_value(mem)
 
     def _accept(self, mem: _StateMemory, payload, t) -> _StateMemory:
         jm = self.jmap
-        msg = _decode(robot_state_t, payload)
-        order = _check_joints(jm, msg, ("joint_position", "joint_velocity", "joint_torque"))
-        _check_finite(msg, _STATE_FLOAT_FIELDS)
-        quat = np.asarray(msg.base_orientation, float)
-        norm = float(np.linalg.norm(quat))
+        (utime, seq), n, block, val, _ = _parse(STATE, payload)
+        qi, vi, ui = jm.wire_order(n, block)
+        _check_finite(STATE, val, n)
+        quat = val[3 * n + 3:3 * n + 7]
+        norm = math.sqrt(quat.dot(quat))        # what np.linalg.norm computes
         if jm.base_q is not None and abs(norm - 1.0) > self.quat_tol:
             raise _Rejected("malformed", f"base_orientation norm {norm:.3g} is not 1")
-        _check_seq(msg.seq, mem.seq)
+        _check_seq(seq, mem.seq)
         x = jm.default_x.copy()
-        nq = jm.nq
-        x[jm.q_index[order]] = msg.joint_position
-        x[nq + jm.v_index[order]] = msg.joint_velocity
+        x[qi] = val[:n]
+        x[vi] = val[n:2 * n]
+        tau = np.zeros(jm.nu)
+        tau[ui] = val[2 * n:3 * n]
+        base = val[3 * n:]
         if jm.base_q is not None:
             # normalise (a unit quaternion is copied bit-exactly)
             x[jm.base_q:jm.base_q + 4] = quat / norm if abs(norm - 1.0) > 1e-12 else quat
-            x[jm.base_q + 4:jm.base_q + 7] = msg.base_position
-            x[jm.base_v:jm.base_v + 3] = msg.base_angular_velocity
-            x[jm.base_v + 3:jm.base_v + 6] = msg.base_linear_velocity
-        return dataclasses.replace(
-            mem, x=x, tau=jm.to_actuator_order(msg.joint_torque, order),
-            wrenches=np.concatenate([msg.left_foot_wrench, msg.right_foot_wrench]),
-            utime=int(msg.utime), seq=int(msg.seq), has_state=True, last_valid_time=t,
-            accepted=mem.accepted + 1)
+            x[jm.base_q + 4:jm.base_q + 7] = base[0:3]
+            x[jm.base_v:jm.base_v + 3] = base[10:13]
+            x[jm.base_v + 3:jm.base_v + 6] = base[7:10]
+        return _evolve(
+            mem, x=x, tau=tau, wrenches=base[13:25].copy(), utime=utime, seq=seq,
+            has_state=True, last_valid_time=t, accepted=mem.accepted + 1)
 
     @staticmethod
     def _rearmed(mem, t):
         if mem.tripped:
             logger.warning("robot_state_decoder: watchdog re-armed at t=%.4f", t)
-        return dataclasses.replace(mem, tripped=False, last_valid_time=t)
+        return _evolve(mem, tripped=False, last_valid_time=t)
 
     def _calc_fresh(self, context, out):
         mem = self._mem(context)
@@ -525,10 +566,10 @@ class RobotStateDecoder(_Decoder):
         mem = self._mem(ctx)
         try:
             mem = self._accept(mem, payload, t)
-            mem = dataclasses.replace(mem, preloaded_seq=mem.seq)
+            mem = _evolve(mem, preloaded_seq=mem.seq)
             ok = True
         except _Rejected as rej:
-            mem = dataclasses.replace(mem, counts=self._count(mem.counts, rej, t))
+            mem = _evolve(mem, counts=self._count(mem.counts, rej, t))
             ok = False
         ctx.get_mutable_abstract_state(0).set_value(mem)
         return ok
@@ -554,11 +595,17 @@ class RobotStateDecoder(_Decoder):
 # ---------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class _EncoderMemory:
-    msg: object
+    data: bytes                 # the encoded robot_command_t
+    mode: int = MODE_DAMPING
     seq: int = 0
     nan_count: int = 0
     clip_count: int = 0
     __deepcopy__ = _shared_deepcopy
+
+    @property
+    def msg(self) -> robot_command_t:
+        """The message as an object (decoded on demand; not used on the wire path)."""
+        return robot_command_t.decode(self.data)
 
 
 class RobotCommandEncoder(_ValidatingSystem):
@@ -573,9 +620,12 @@ class RobotCommandEncoder(_ValidatingSystem):
       ``watchdog_tripped``    (1, optional, default 0) from the RobotStateDecoder.
       ``state_utime``         (1, optional, default 0) utime of the state answered.
     Output ports
-      ``lcm_message``   abstract robot_command_t, rebuilt every ``period`` (seq
-                        increments, utime = context time), for
-                        ``LcmPublisherSystem.Make(channel, lcm_type=robot_command_t, ...)``.
+      ``raw_message``   abstract :class:`RawLcmMessage`, the encoded robot_command_t,
+                        rebuilt every ``period`` (seq increments, utime = context
+                        time), for ``LcmPublisherSystem(channel, RawLcmSerializer(),
+                        lcm, period)``.
+      ``lcm_message``   the same as a robot_command_t object (decoded when evaluated,
+                        for ``LcmPublisherSystem.Make(..., lcm_type=robot_command_t)``).
       ``command_mode``  (1) mode of the current message.
       ``nan_count``     (1) number of messages turned into DAMPING by a non-finite input.
       ``clip_count``    (1) number of messages in which a torque was clipped.
@@ -603,44 +653,41 @@ class RobotCommandEncoder(_ValidatingSystem):
         self._kd = self.DeclareVectorInputPort("damping", n)
         self._trip = self.DeclareVectorInputPort("watchdog_tripped", 1)
         self._utime = self.DeclareVectorInputPort("state_utime", 1)
-        init = self.build(np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n), np.zeros(n),
-                          MODE_DAMPING, 0, 0, 0)
-        self.DeclareAbstractState(AbstractValue.Make(_EncoderMemory(msg=init)))
+        self._zero = np.zeros(n)
+        init = self.build_bytes(*(self._zero,) * 5, MODE_DAMPING, 0, 0, 0)
+        self.DeclareAbstractState(AbstractValue.Make(_EncoderMemory(init)))
         self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, 0.0, self._on_tick)
         st = {self.all_state_ticket()}
         self.DeclareAbstractOutputPort("lcm_message", lambda: AbstractValue.Make(
             robot_command_t()), lambda c, o: o.set_value(self._mem(c).msg), st)
+        self.DeclareAbstractOutputPort(
+            "raw_message", lambda: AbstractValue.Make(RawLcmMessage()),
+            lambda c, o: o.set_value(RawLcmMessage(self._mem(c).seq, self._mem(c).data)), st)
         self.DeclareVectorOutputPort("command_mode", 1, lambda c, o: o.SetFromVector(
-            [self._mem(c).msg.mode]), st)
+            [self._mem(c).mode]), st)
         self.DeclareVectorOutputPort("nan_count", 1, lambda c, o: o.SetFromVector(
             [self._mem(c).nan_count]), st)
         self.DeclareVectorOutputPort("clip_count", 1, lambda c, o: o.SetFromVector(
             [self._mem(c).clip_count]), st)
 
-    def build(self, tau, qd, vd, kp, kd, mode, utime, seq, state_utime) -> robot_command_t:
-        """A robot_command_t from actuator-order arrays (DAMPING overrides the fields)."""
+    def build_bytes(self, tau, qd, vd, kp, kd, mode, utime, seq, state_utime) -> bytes:
+        """The encoded robot_command_t of actuator-order arrays (DAMPING overrides the
+        fields)."""
         jm = self.jmap
         if mode == MODE_DAMPING:
-            n = jm.nu
-            tau, vd, kp, kd = np.zeros(n), np.zeros(n), np.zeros(n), self.damping_gains
-        msg = robot_command_t()
-        msg.utime, msg.seq, msg.state_utime = int(utime), int(seq), int(state_utime)
-        msg.num_joints = jm.n
-        msg.joint_name = list(jm.names)
-        u = jm.u_index
-        msg.feedforward_torque = np.asarray(tau, float)[u].tolist()
-        msg.desired_position = np.asarray(qd, float)[u].tolist()
-        msg.desired_velocity = np.asarray(vd, float)[u].tolist()
-        msg.stiffness = np.asarray(kp, float)[u].tolist()
-        msg.damping = np.asarray(kd, float)[u].tolist()
-        msg.mode = int(mode)
-        return msg
+            tau, vd, kp, kd = self._zero, self._zero, self._zero, self.damping_gains
+        vals = np.concatenate([np.asarray(a, float)[jm.u_index] for a in (tau, qd, vd, kp, kd)])
+        return COMMAND.join((int(utime), int(seq), int(state_utime)), jm.n, jm.name_block,
+                            vals, int(mode))
+
+    def build(self, *args) -> robot_command_t:
+        """:meth:`build_bytes` as a robot_command_t object."""
+        return robot_command_t.decode(self.build_bytes(*args))
 
     def _on_tick(self, context, state):
         t = context.get_time()
         mem = self._mem(context)
-        n = self.jmap.nu
-        zero = np.zeros(n)
+        zero = self._zero
         tau = np.array(self._tau.Eval(context), float)
         qd = np.array(self._optional(self._qd, context, zero), float)
         vd = np.array(self._optional(self._vd, context, zero), float)
@@ -651,7 +698,7 @@ class RobotCommandEncoder(_ValidatingSystem):
         state_utime = int(su) if math.isfinite(su) else 0
         mode = MODE_NORMAL
         nan_count, clip_count = mem.nan_count, mem.clip_count
-        if not all(np.all(np.isfinite(a)) for a in (tau, qd, vd, kp, kd)) \
+        if not np.isfinite(np.concatenate([tau, qd, vd, kp, kd])).all() \
                 or not math.isfinite(tripped):
             if nan_count == 0:
                 logger.warning("%s: non-finite controller output at t=%.4f: command "
@@ -668,9 +715,9 @@ class RobotCommandEncoder(_ValidatingSystem):
                 tau = np.clip(tau, -lim, lim)
             kp, kd = np.maximum(kp, 0.0), np.maximum(kd, 0.0)
         seq = mem.seq + 1
-        msg = self.build(tau, qd, vd, kp, kd, mode, to_utime(t), seq, state_utime)
+        data = self.build_bytes(tau, qd, vd, kp, kd, mode, to_utime(t), seq, state_utime)
         state.get_mutable_abstract_state(0).set_value(
-            _EncoderMemory(msg=msg, seq=seq, nan_count=nan_count, clip_count=clip_count))
+            _EncoderMemory(data, mode, seq, nan_count, clip_count))
 
 
 # ---------------------------------------------------------------------------------
@@ -745,9 +792,14 @@ class RobotStateEncoder(_ValidatingSystem):
       ``plant_state``             (nq + nv) plant order.
       ``measured_joint_torques``  (nu, optional, default 0) actuator order.
       ``left_foot_wrench``, ``right_foot_wrench`` (6 each, optional, default 0).
-    Output port ``lcm_message``: abstract robot_state_t rebuilt every ``period``
-    (default 0.001 s = 1 kHz; seq increments, utime = context time), for
-    ``LcmPublisherSystem.Make(channel, lcm_type=robot_state_t, ..., publish_period=period)``.
+    Output ports
+      ``raw_message``  abstract :class:`RawLcmMessage` (count = seq), the encoded
+                       robot_state_t, rebuilt every ``period`` (default 0.001 s = 1 kHz;
+                       seq increments, utime = context time), for
+                       ``LcmPublisherSystem(channel, RawLcmSerializer(), lcm, period)``.
+      ``lcm_message``  the same as a robot_state_t object (decoded when evaluated,
+                       for ``LcmPublisherSystem.Make(..., lcm_type=robot_state_t)``).
+    The memory is the RawLcmMessage itself (set it to continue another stream's seq).
     """
 
     def __init__(self, plant, period: float = 0.001, model_instance=None, joint_names=None):
@@ -759,21 +811,24 @@ class RobotStateEncoder(_ValidatingSystem):
         self._tau = self.DeclareVectorInputPort("measured_joint_torques", jm.nu)
         self._lw = self.DeclareVectorInputPort("left_foot_wrench", 6)
         self._rw = self.DeclareVectorInputPort("right_foot_wrench", 6)
-        self.DeclareAbstractState(AbstractValue.Make(_Held(state_message(jm, jm.default_x,
-                                                                          0, 0))))
+        self.DeclareAbstractState(AbstractValue.Make(
+            RawLcmMessage(0, state_bytes(jm, jm.default_x, 0, 0))))
         self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, 0.0, self._on_tick)
+        st = {self.all_state_ticket()}
         self.DeclareAbstractOutputPort(
             "lcm_message", lambda: AbstractValue.Make(robot_state_t()),
-            lambda c, o: o.set_value(self._mem(c).msg), {self.all_state_ticket()})
+            lambda c, o: o.set_value(robot_state_t.decode(self._mem(c).data)), st)
+        self.DeclareAbstractOutputPort(
+            "raw_message", lambda: AbstractValue.Make(RawLcmMessage()),
+            lambda c, o: o.set_value(self._mem(c)), st)
 
     def _on_tick(self, context, state):
-        prev = self._mem(context).msg
-        msg = state_message(self.jmap, self._x.Eval(context), to_utime(context.get_time()),
-                            prev.seq + 1,
-                            self._optional(self._tau, context, None),
-                            self._optional(self._lw, context, None),
-                            self._optional(self._rw, context, None))
-        state.get_mutable_abstract_state(0).set_value(_Held(msg))
+        seq = self._mem(context).count + 1
+        data = state_bytes(self.jmap, self._x.Eval(context), to_utime(context.get_time()),
+                           seq, self._optional(self._tau, context, None),
+                           self._optional(self._lw, context, None),
+                           self._optional(self._rw, context, None))
+        state.get_mutable_abstract_state(0).set_value(RawLcmMessage(seq, data))
 
 
 @dataclass(frozen=True)
@@ -792,10 +847,6 @@ class _CommandMemory:
     accepted: int = 0
     counts: tuple = (0,) * N_KINDS
     __deepcopy__ = _shared_deepcopy
-
-
-_COMMAND_FLOAT_FIELDS = ("feedforward_torque", "desired_position", "desired_velocity",
-                         "stiffness", "damping")
 
 
 class RobotCommandDecoder(_Decoder):
@@ -839,6 +890,7 @@ class RobotCommandDecoder(_Decoder):
         self._v_of_u = np.zeros(jm.nu, int)
         self._q_of_u[jm.u_index] = jm.q_index
         self._v_of_u[jm.u_index] = jm.nq + jm.v_index
+        self._lo = -jm.limits
         self._msg_port = self.DeclareAbstractInputPort("lcm_message",
                                                        AbstractValue.Make(RawLcmMessage()))
         self._x = self.DeclareVectorInputPort("plant_state", jm.nx)
@@ -868,20 +920,20 @@ class RobotCommandDecoder(_Decoder):
 
     def _accept(self, mem, payload, t):
         jm = self.jmap
-        msg = _decode(robot_command_t, payload)
-        order = _check_joints(jm, msg, _COMMAND_FLOAT_FIELDS)
-        _check_finite(msg, _COMMAND_FLOAT_FIELDS)
-        if msg.mode not in _MODES:
-            raise _Rejected("malformed", f"unknown mode {msg.mode}")
-        if min(msg.stiffness) < 0 or min(msg.damping) < 0:
+        (utime, seq, state_utime), n, block, val, mode = _parse(COMMAND, payload)
+        _, _, ui = jm.wire_order(n, block)
+        _check_finite(COMMAND, val, n)
+        if mode not in _MODES:
+            raise _Rejected("malformed", f"unknown mode {mode}")
+        if n and val[3 * n:].min() < 0:
             raise _Rejected("malformed", "negative gain")
-        _check_seq(msg.seq, mem.seq)
-        a = lambda f: jm.to_actuator_order(getattr(msg, f), order)  # noqa: E731
-        return dataclasses.replace(
-            mem, ff=a("feedforward_torque"), qd=a("desired_position"),
-            vd=a("desired_velocity"), kp=a("stiffness"), kd=a("damping"), mode=int(msg.mode),
-            seq=int(msg.seq), has_command=True, last_valid_time=t,
-            state_utime=int(msg.state_utime), accepted=mem.accepted + 1)
+        _check_seq(seq, mem.seq)
+        a = np.zeros((5, jm.nu))
+        a[:, ui] = val.reshape(5, n)
+        return _evolve(
+            mem, ff=a[0], qd=a[1], vd=a[2], kp=a[3], kd=a[4], mode=mode, seq=seq,
+            has_command=True, last_valid_time=t, state_utime=state_utime,
+            accepted=mem.accepted + 1)
 
     def _timed_out(self, context):
         mem = self._mem(context)
@@ -890,19 +942,19 @@ class RobotCommandDecoder(_Decoder):
 
     def _calc_actuation(self, context, out):
         mem = self._mem(context)
-        x = np.asarray(self._x.Eval(context), float)
+        x = self._x.Eval(context)
         q, qd = x[self._q_of_u], x[self._v_of_u]
-        qd_safe = np.where(np.isfinite(qd), qd, 0.0)
-        if self._timed_out(context):
-            tau = -self.damping_gains * qd_safe
-        elif mem.mode == MODE_DAMPING:
-            tau = -mem.kd * qd_safe
+        timed_out = self._timed_out(context)
+        if timed_out or mem.mode == MODE_DAMPING:
+            kd = self.damping_gains if timed_out else mem.kd
+            tau = -kd * np.where(np.isfinite(qd), qd, 0.0)
         elif mem.mode == MODE_HOLD:
             tau = mem.kp * (mem.qd - q) - mem.kd * qd
         else:
             tau = mem.ff + mem.kp * (mem.qd - q) + mem.kd * (mem.vd - qd)
-        tau = np.where(np.isfinite(tau), tau, 0.0)
-        out.SetFromVector(np.clip(tau, -self.jmap.limits, self.jmap.limits))
+        if not np.isfinite(tau).all():
+            tau = np.where(np.isfinite(tau), tau, 0.0)
+        out.SetFromVector(np.clip(tau, self._lo, self.jmap.limits, out=tau))
 
     def _calc_latency(self, context, out):
         mem = self._mem(context)
@@ -953,13 +1005,12 @@ def add_robot_lcm_interface(builder, plant, lcm, state_channel: str = "ROBOT_STA
     enc = builder.AddSystem(RobotCommandEncoder(plant, period=publish_period,
                                                 damping_gains=damping_gains,
                                                 model_instance=model_instance))
-    pub = builder.AddNamedSystem("robot_command_publisher", LcmPublisherSystem.Make(
-        channel=command_channel, lcm_type=robot_command_t, lcm=lcm,
-        publish_period=publish_period))
+    pub = builder.AddNamedSystem("robot_command_publisher", make_raw_publisher(
+        command_channel, lcm, publish_period))
     builder.Connect(sub.get_output_port(), dec.GetInputPort("lcm_message"))
     builder.Connect(dec.GetOutputPort("watchdog_tripped"), enc.GetInputPort("watchdog_tripped"))
     builder.Connect(dec.GetOutputPort("state_utime"), enc.GetInputPort("state_utime"))
-    builder.Connect(enc.GetOutputPort("lcm_message"), pub.get_input_port())
+    builder.Connect(enc.GetOutputPort("raw_message"), pub.get_input_port())
     systems.update(subscriber=sub, decoder=dec, command_encoder=enc, command_publisher=pub)
     ports = {name: dec.GetOutputPort(name) for name in (
         "plant_state", "state_utime", "fresh", "watchdog_tripped", "measured_joint_torques",
@@ -1018,18 +1069,16 @@ def add_robot_lcm_driver(builder, plant, lcm, state_channel: str = "ROBOT_STATE"
     if state_faults is not None:
         from drake_dcm.systems.lcm_faults import FaultyLcmPublisher
         pub = builder.AddNamedSystem("robot_state_publisher", FaultyLcmPublisher(
-            state_channel, lcm, publish_period, state_faults,
-            AbstractValue.Make(robot_state_t())))
+            state_channel, lcm, publish_period, state_faults))
     else:
-        pub = builder.AddNamedSystem("robot_state_publisher", LcmPublisherSystem.Make(
-            channel=state_channel, lcm_type=robot_state_t, lcm=lcm,
-            publish_period=publish_period))
+        pub = builder.AddNamedSystem("robot_state_publisher", make_raw_publisher(
+            state_channel, lcm, publish_period))
     x_in = builder.AddNamedSystem("robot_driver_plant_state", PassThrough(dec.jmap.nx))
     builder.Connect(x_in.get_output_port(), dec.GetInputPort("plant_state"))
     builder.Connect(x_in.get_output_port(), enc.GetInputPort("plant_state"))
     builder.Connect(sub.get_output_port(), dec.GetInputPort("lcm_message"))
     builder.Connect(dec.GetOutputPort("actuation"), enc.GetInputPort("measured_joint_torques"))
-    builder.Connect(enc.GetOutputPort("lcm_message"), pub.get_input_port())
+    builder.Connect(enc.GetOutputPort("raw_message"), pub.get_input_port())
     systems.update(subscriber=sub, command_decoder=dec, state_encoder=enc,
                    state_publisher=pub)
     return {"plant_state": x_in.get_input_port(),

@@ -30,7 +30,8 @@ swing end point (3), frozen after the phase ``retarget_until``.
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from ..gait import FootstepPlan
 from ..height import smoothstep5
@@ -84,32 +85,43 @@ class SwingFootTrajectory(LeafSystem):
                          0.0, 0.0, 0.0])
         self._xd = self.DeclareDiscreteState(init)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._latch)
+        # the latch and the target output both need the stance positions at the same
+        # time and state: computed once
+        self._stance = self.DeclareCacheEntry(
+            "stance positions", ValueProducer(
+                allocate=lambda: AbstractValue.Make(()),
+                calc=lambda c, v: v.set_value(self._calc_stance(c, c.get_time()))))
         self.DeclareVectorOutputPort("swing_foot_target", 12, self._calc_target,
                                      prerequisites_of_calc={self.all_sources_ticket()})
         self.DeclareVectorOutputPort("contact_schedule", 2, self._calc_schedule,
                                      prerequisites_of_calc={self.time_ticket()})
         # side index (0 left, 1 right) of each foothold
         self._side = [0 if s == "left" else 1 for s in plan.sides]
+        self._initial_feet = init[:6].reshape(2, 3).copy()
 
     # ------------------------------------------------------------ helpers
     def _footholds(self, context) -> np.ndarray:
         """(2 + n, 3) foothold positions: initial feet then the adjusted footsteps."""
-        pos = np.zeros((2 + self.plan.n_steps, 3))
-        pos[:2, :2] = self.plan.nominal[:2]
-        pos[:2, 2] = self.ground
-        if self.plan.n_steps:
-            pos[2:] = np.asarray(self._steps_port.Eval(context)).reshape(-1, 3)
-        return pos
+        if not self.plan.n_steps:
+            return self._initial_feet.copy()
+        return np.concatenate([self._initial_feet,
+                               np.asarray(self._steps_port.Eval(context)).reshape(-1, 3)])
 
-    def _stance_positions(self, context, t):
+    def _stance_positions(self, context):
+        """(stance positions (2, 3), feet on ground, footholds) at the context's time:
+        read-only arrays."""
+        return self._stance.Eval(context)
+
+    def _calc_stance(self, context, t):
         """Per foot: the position a stance foot holds (measured if connected)."""
         fh = self._footholds(context)
         on = self.plan.feet_on_ground(t)
         out = np.array(context.get_discrete_state(self._xd).value()[:6]).reshape(2, 3)
         if self._feet_port.HasValue(context):
             meas = np.asarray(self._feet_port.Eval(context)).reshape(2, 3)
+            finite = np.isfinite(meas).all(axis=1)
             for i in range(2):
-                if on[i] is not None and np.all(np.isfinite(meas[i])):
+                if on[i] is not None and finite[i]:
                     out[i] = meas[i]
         else:
             for i in range(2):
@@ -119,7 +131,7 @@ class SwingFootTrajectory(LeafSystem):
 
     def _latch(self, context, discrete_state):
         t = context.get_time()
-        out, _, fh = self._stance_positions(context, t)
+        out, _, fh = self._stance_positions(context)
         tgt = np.array(context.get_discrete_state(self._xd).value()[6:9])
         ph = self.plan.phase(t)
         if ph.step >= 0 and len(ph.support) == 1:
@@ -136,7 +148,7 @@ class SwingFootTrajectory(LeafSystem):
     # ------------------------------------------------------------ outputs
     def targets(self, context) -> np.ndarray:
         t = context.get_time()
-        stance, on, fh = self._stance_positions(context, t)
+        stance, on, fh = self._stance_positions(context)
         out = np.zeros(12)
         ph = self.plan.phase(t)
         for i in range(2):
@@ -152,7 +164,7 @@ class SwingFootTrajectory(LeafSystem):
             p1[2] -= self.depth
             pos, vel = swing_point(stance[i], p1, s, T, self.apex)
             out[6 * i:6 * i + 3], out[6 * i + 3:6 * i + 6] = pos, vel
-        if not np.all(np.isfinite(out)):   # never let a NaN out: hold the latched feet
+        if not np.isfinite(out).all():     # never let a NaN out: hold the latched feet
             out = np.zeros(12)
             lat = np.array(context.get_discrete_state(self._xd).value()[:6]).reshape(2, 3)
             out[0:3], out[6:9] = lat[0], lat[1]

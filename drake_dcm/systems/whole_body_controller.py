@@ -174,9 +174,8 @@ def dcm_tracking_com_acc(com, com_vel, omega, dcm_des, cmp_des, k_dcm,
     xi = c + cd / omega
     xi_des = np.asarray(dcm_des, dtype=float)
     r_des = np.asarray(cmp_des, dtype=float)
-    cmp_cmd = np.array(r_des, dtype=float, copy=True)
-    if cmp_cmd.shape[0] == 2:
-        cmp_cmd = np.append(cmp_cmd, 0.0)
+    cmp_cmd = np.zeros(3)
+    cmp_cmd[:len(r_des)] = r_des
     cmp_cmd[:2] = r_des[:2] + k_dcm * (xi[:2] - xi_des[:2])
     acc = np.zeros(3)
     acc[:2] = omega ** 2 * (c[:2] - cmp_cmd[:2])
@@ -243,6 +242,7 @@ class WholeBodyController(LeafSystem):
             j = plant.get_joint(ji)
             if j.num_velocities() == 1:
                 self._damping[j.velocity_start()] = j.default_damping()
+        self._neg_effort = -self._effort
         self._q_act = np.array([plant.get_joint_actuator(i).joint().position_start()
                                 for i in plant.GetJointActuatorIndices()])
         # nominal posture (actuator order)
@@ -395,7 +395,7 @@ class WholeBodyController(LeafSystem):
         p = self._plant
         ctx = self._ctx
         p.SetPositionsAndVelocities(ctx, x_plant)
-        nv, nu, ny = self.nv, self.nu, self._ny
+        nv = self.nv
         W = self._world
         kV = JacobianWrtVariable.kV
 
@@ -462,8 +462,8 @@ class WholeBodyController(LeafSystem):
                                     (self._torso, r_tor, P.kp_torso, P.kd_torso)):
             R = frame.CalcPoseInWorld(ctx).rotation().matrix()
             if frame is self._pelvis and self._pelvis_is_base:
-                # floating base: angular velocity = v[0:3] (world), no bias term
-                A_task[rows, :3] = np.eye(3)
+                # floating base: angular velocity = v[0:3] (world), no bias term (its
+                # rows of A_task are the constant [I 0], set up once)
                 b_task[rows] = kp * _rot_error(R_head, R) - kd * v[:3]
                 continue
             Jw = p.CalcJacobianAngularVelocity(ctx, kV, frame, W, W)
@@ -493,10 +493,10 @@ class WholeBodyController(LeafSystem):
             sol = self._solve_osqp(Q, lin, A, l, u, (bool(stance[0]), bool(stance[1])))
         else:
             sol = self._solve_drake(Q, lin, A, l, u)
-        if sol is None or not np.all(np.isfinite(sol)):
+        if sol is None or not np.isfinite(sol).all():
             return self._fallback(q, v, t0)
         self._x_guess = sol
-        tau = np.clip(SA @ sol + Sh, -self._effort, self._effort)
+        tau = np.minimum(np.maximum(SA @ sol + Sh, self._neg_effort), self._effort)
         return WbcSolution(True, tau, sol[nv:], sol[:nv], time.perf_counter() - t0,
                            time.thread_time() - c0)
 
@@ -569,6 +569,8 @@ class WholeBodyController(LeafSystem):
         ref = np.zeros((3, nv))
         ref[:, :3] = np.eye(3)
         self._pelvis_is_base = bool(np.allclose(Jw, ref))
+        if self._pelvis_is_base:
+            self._A_task[r_pel, :3] = np.eye(3)
         self._force_cols = [np.arange(nv + 12 * i, nv + 12 * i + 12) for i in range(N_FEET)]
         lo = np.tile([-P.max_normal_force, -P.max_normal_force, P.min_normal_force], N_CORNERS)
         hi = np.full(12, P.max_normal_force)

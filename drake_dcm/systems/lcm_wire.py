@@ -1,0 +1,129 @@
+"""The LCM wire format of robot_state_t and robot_command_t, read and written directly.
+
+The generated Python (:mod:`drake_dcm.lcmtypes`) builds a message object and packs
+it field by field, every joint name included; at 1 kHz that was the largest Python
+cost of both processes. The layout (big-endian, ``lcmtypes/*.lcm``) is::
+
+  fingerprint (8) | int64 head fields | int32 n | n x (uint32 len + 1, utf-8, NUL)
+                  | float64 arrays (per_joint x n, then the fixed ones) | int8 tail
+
+:class:`Layout` splits a payload into (head, joint-name block, float64 array, tail)
+and joins them again, byte-identical to ``msg.encode()`` of the generated class. The
+joint-name block of a joint map never changes, so it is encoded once and, on
+receipt, compared as bytes (:meth:`Layout.parse` remembers the last block seen).
+"""
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+
+from drake_dcm.lcmtypes import robot_command_t, robot_state_t
+
+_F8 = np.dtype(">f8")
+
+
+class WireError(ValueError):
+    """The payload is not a well-formed message of the layout's type."""
+
+
+def name_block(names) -> bytes:
+    """The encoded ``string joint_name[n]`` block."""
+    out = []
+    for n in names:
+        b = n.encode("utf-8")
+        out.append(struct.pack(">I", len(b) + 1) + b + b"\0")
+    return b"".join(out)
+
+
+def block_names(block: bytes, n: int) -> list[str]:
+    """The names of a block returned by :meth:`Layout.parse` (strict utf-8; a
+    string's last byte, the NUL, is dropped as the generated decoder does)."""
+    names, off = [], 0
+    for _ in range(n):
+        (k,) = struct.unpack_from(">I", block, off)
+        names.append(block[off + 4:off + 3 + k].decode("utf-8"))
+        off += 4 + k
+    return names
+
+
+class Layout:
+    """One message type: ``n_head`` int64 fields, then the joint count and names, the
+    float64 arrays ``per_joint`` (names; n values each) and ``fixed`` ((name, size)
+    pairs), and an int8 ``tail`` field if ``tail``."""
+
+    def __init__(self, lcm_type, n_head: int, per_joint, fixed=(), tail: bool = False):
+        self.lcm_type = lcm_type
+        self.fields = tuple(per_joint) + tuple(f for f, _ in fixed)
+        self.fingerprint = lcm_type._get_packed_fingerprint()
+        self._head = struct.Struct(">" + "q" * n_head + "i")
+        self.per_joint, self.fixed = len(per_joint), sum(k for _, k in fixed)
+        self._sizes = tuple(k for _, k in fixed)
+        self._tail = struct.Struct(">b") if tail else None
+        self._last = (None, b"")        # (n, name block) of the last parse
+
+    def _unpack_head(self, data) -> tuple:
+        if data[:8] != self.fingerprint or len(data) < 8 + self._head.size:
+            raise WireError(f"not a {self.lcm_type.__name__}")
+        return self._head.unpack_from(data, 8)
+
+    def header(self, data) -> tuple:
+        """The int64 head fields (e.g. utime, seq) only; WireError if ``data`` is not
+        of this type."""
+        return self._unpack_head(data)[:-1]
+
+    def parse(self, data):
+        """(head tuple, n, name block bytes, float64 array (native order), tail int or
+        None). WireError on a wrong fingerprint, a truncated payload or trailing bytes."""
+        *head, n = self._unpack_head(data)
+        if n < 0:
+            raise WireError(f"negative joint count {n}")
+        start = 8 + self._head.size
+        last_n, block = self._last
+        if n == last_n and data.startswith(block, start):
+            off = start + len(block)
+        else:
+            off = start
+            try:
+                for _ in range(n):
+                    off += 4 + struct.unpack_from(">I", data, off)[0]
+            except struct.error:
+                raise WireError("truncated joint names") from None
+            if off > len(data):
+                raise WireError("truncated joint names")
+            block = bytes(data[start:off])
+            self._last = (n, block)
+        count = self.per_joint * n + self.fixed
+        end = off + 8 * count + (self._tail.size if self._tail else 0)
+        if len(data) != end:
+            raise WireError("truncated" if len(data) < end else "trailing bytes after the message")
+        values = np.frombuffer(data, _F8, count, off).astype(float)
+        tail = self._tail.unpack_from(data, end - self._tail.size)[0] if self._tail else None
+        return tuple(head), n, block, values, tail
+
+    def field_of(self, index: int, n: int) -> str:
+        """Name of the field holding ``values[index]`` of a message of n joints."""
+        sizes = (n,) * self.per_joint + self._sizes
+        for name, k in zip(self.fields, sizes):
+            if index < k:
+                return name
+            index -= k
+        raise IndexError(index)
+
+    def join(self, head, n: int, block: bytes, values, tail=None) -> bytes:
+        """The payload (``len(values) == per_joint * n + fixed``)."""
+        parts = [self.fingerprint, self._head.pack(*head, n), block,
+                 np.asarray(values, _F8).tobytes()]
+        if self._tail is not None:
+            parts.append(self._tail.pack(tail))
+        return b"".join(parts)
+
+
+#: robot_state_t: head utime, seq
+STATE = Layout(robot_state_t, 2, ("joint_position", "joint_velocity", "joint_torque"),
+               (("base_position", 3), ("base_orientation", 4), ("base_linear_velocity", 3),
+                ("base_angular_velocity", 3), ("left_foot_wrench", 6),
+                ("right_foot_wrench", 6)))
+#: robot_command_t: head utime, seq, state_utime; tail mode
+COMMAND = Layout(robot_command_t, 3, ("feedforward_torque", "desired_position",
+                                      "desired_velocity", "stiffness", "damping"), tail=True)
