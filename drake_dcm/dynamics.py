@@ -27,15 +27,24 @@ NX, NU = 5, 2
 HDD, COPD = range(2)
 
 
-def cmp_rates_from_hdot(hdot_xy):
+def cmp_rates_xy(hx, hy):
     """Eq. (7) sign convention: (Hdot_x, Hdot_y) -> per-axis CMP rates (Hdot_y, -Hdot_x)."""
-    hx, hy = hdot_xy[0], hdot_xy[1]
-    return np.array([hy, -hx])
+    return hy, -hx
+
+
+def hdot_xy(rx, ry):
+    """Inverse of :func:`cmp_rates_xy`: (r_x, r_y) -> (Hdot_x, Hdot_y) = (-r_y, r_x)."""
+    return -ry, rx
+
+
+def cmp_rates_from_hdot(hdot_xy):
+    """:func:`cmp_rates_xy` of a pair, as an array."""
+    return np.array(cmp_rates_xy(hdot_xy[0], hdot_xy[1]))
 
 
 def hdot_from_cmp_rates(rates):
-    """Inverse of :func:`cmp_rates_from_hdot`: (r_x, r_y) -> (Hdot_x, Hdot_y) = (-r_y, r_x)."""
-    return np.array([-rates[1], rates[0]])
+    """:func:`hdot_xy` of a pair, as an array."""
+    return np.array(hdot_xy(rates[0], rates[1]))
 
 
 def discretize(T, omega, omega_dot, zdd, g=9.81):

@@ -10,8 +10,8 @@ support polygon is one foothold (SSP) or the hull of two (DSP).
 """
 from __future__ import annotations
 
+import bisect
 import dataclasses as dc
-
 import math
 
 import numpy as np
@@ -68,7 +68,7 @@ class FootstepPlan:
             t += dsp
         self.phases = phases
         self.duration = t if self.n_steps else phases[0].t1
-        self._t0 = np.array([p.t0 for p in phases])
+        self._t0 = [p.t0 for p in phases]
 
     @classmethod
     def from_scenario(cls, s: Scenario) -> "FootstepPlan":
@@ -81,8 +81,8 @@ class FootstepPlan:
 
     # ------------------------------------------------------------ queries
     def phase_index(self, t: float) -> int:
-        i = int(np.searchsorted(self._t0, t + 1e-9, side="right")) - 1
-        return max(0, i)
+        """The last phase with t0 <= t + 1e-9 (bisect on a list: per-step callers)."""
+        return max(0, bisect.bisect_right(self._t0, t + 1e-9) - 1)
 
     def phase(self, t: float) -> Phase:
         """The phase at time t; after the plan ends the last DSP goes on (standing)."""
@@ -169,8 +169,9 @@ def convex_hull(points: np.ndarray) -> np.ndarray:
 
 def distance_outside(polygon: np.ndarray, p) -> float:
     """Distance from p to a convex CCW polygon (0 inside)."""
-    q = project_to_polygon(polygon, p)
-    return math.hypot(float(p[0]) - q[0], float(p[1]) - q[1])
+    px, py = float(p[0]), float(p[1])
+    qx, qy = closest_point(polygon_edges(polygon), px, py)
+    return math.hypot(px - qx, py - qy)
 
 
 def depth_inside(polygon: np.ndarray, p) -> float:
@@ -189,25 +190,40 @@ def depth_inside(polygon: np.ndarray, p) -> float:
 
 
 def project_to_polygon(polygon: np.ndarray, p) -> np.ndarray:
-    """Closest point of a convex CCW polygon to p (p itself when inside).
+    """Closest point of a convex CCW polygon to p (p itself when inside)."""
+    return np.array(closest_point(polygon_edges(polygon), float(p[0]), float(p[1])))
 
-    Plain float arithmetic: the polygons have 4-8 vertices and the plant calls this
-    twice per millisecond step, where per-vertex numpy calls cost ten times more."""
-    px, py = float(p[0]), float(p[1])
+
+def polygon_edges(polygon: np.ndarray) -> list[tuple[float, ...]]:
+    """The edges of a CCW polygon as (ax, ay, ex, ey, |e|^2) in plain floats, for
+    :func:`closest_point`: e goes from vertex a to the next one."""
     pts = polygon.tolist()
     n = len(pts)
-    inside = True
-    best, best_d = (px, py), math.inf
+    out = []
     for i in range(n):
         ax, ay = pts[i]
         bx, by = pts[(i + 1) % n]
         ex, ey = bx - ax, by - ay
-        rx, ry = px - ax, py - ay
-        if ex * ry - ey * rx < 0:
-            inside = False
-        s = min(1.0, max(0.0, (rx * ex + ry * ey) / max(ex * ex + ey * ey, 1e-18)))
+        out.append((ax, ay, ex, ey, max(ex * ex + ey * ey, 1e-18)))
+    return out
+
+
+def closest_point(edges, px: float, py: float) -> tuple[float, float]:
+    """Closest point to (px, py) of a convex CCW polygon given by its
+    :func:`polygon_edges`; (px, py) itself when inside (left of every edge).
+
+    Plain float arithmetic: the polygons have 4-8 vertices and the plant calls this
+    twice per millisecond step, where per-vertex numpy calls cost ten times more."""
+    for ax, ay, ex, ey, _ in edges:
+        if ex * (py - ay) - ey * (px - ax) < 0:
+            break
+    else:
+        return px, py
+    best, best_d = (px, py), math.inf
+    for ax, ay, ex, ey, ee in edges:
+        s = min(1.0, max(0.0, ((px - ax) * ex + (py - ay) * ey) / ee))
         qx, qy = ax + s * ex, ay + s * ey
         d = (px - qx) ** 2 + (py - qy) ** 2
         if d < best_d:
             best, best_d = (qx, qy), d
-    return np.array([px, py] if inside else best)
+    return best

@@ -7,8 +7,12 @@ force are reported as gaps. The analytic capturability limit for the same
 parameters (:mod:`drake_dcm.capturability`) is the yardstick: ratio = found/limit.
 
 Simulations run in worker processes (all local cores by default) or on a Dask
-cluster (``--dask ADDRESS``). Every finished case is written to ``--out`` at
-once (atomically), and ``--resume FILE`` skips the cases a file already holds.
+cluster (``--dask ADDRESS``), in jobs of a few cases of one mode and push start.
+Local workers simulate the part before the push once and fork each case from it
+(:class:`drake_dcm.diagrams.lipm.SharedPrefix`, same verdicts); Dask workers are
+multi-threaded, so there each case runs in full. The cases of every finished job
+are written to ``--out`` at once (atomically), and ``--resume FILE`` skips the
+cases a file already holds.
 """
 from __future__ import annotations
 
@@ -27,6 +31,12 @@ from . import capturability as cap
 from .scenario import MODES, ScenarioError, load_scenario, validate
 
 DIRECTIONS = {"fwd": (1.0, 0.0), "back": (-1.0, 0.0), "left": (0.0, 1.0), "right": (0.0, -1.0)}
+
+
+# Cases per job, at most: small, so that the workers end within a few seconds of each
+# other and results are written often. A worker simulates each (mode, push start)'s
+# pre-push part (~0.3 s of one core) once and keeps it for its later jobs (SharedPrefix).
+JOB_CASES = 8
 
 
 class SweepError(ValueError):
@@ -60,16 +70,53 @@ def run_case(s, model: str, case: Case, early_stop: bool = True) -> dict:
         from .diagrams.humanoid_sim import run_humanoid_verdict
         recovered, fell_at = run_humanoid_verdict(sc, early_stop=early_stop)
     else:
-        from .diagrams.lipm import run_lipm_verdict
-        v = run_lipm_verdict(sc, early_stop=early_stop)
+        v = _lipm_verdict(sc, early_stop)
         recovered, fell_at = v["recovered"], v["fell_at"]
     return dict(mode=case.mode, direction=case.direction, start=case.start, force=case.force,
                 recovered=bool(recovered), fell_at=fell_at, wall_s=time.perf_counter() - t0)
 
 
+_PREFIX = None      # this process's SharedPrefix, once it is used
+
+
+def _lipm_verdict(sc, early_stop: bool) -> dict:
+    """The LIPM verdict. Where forking is safe (a local pool worker, not a Dask one) the
+    cases of one mode and push start share their simulation up to the push."""
+    from .diagrams.lipm import SharedPrefix, can_fork, run_lipm_verdict
+    global _PREFIX
+    if not can_fork():
+        return run_lipm_verdict(sc, early_stop=early_stop)
+    _PREFIX = _PREFIX or SharedPrefix()
+    return _PREFIX.verdict(sc, early_stop)
+
+
+def run_job(s, model: str, cases: list[Case], early_stop: bool = True) -> list[dict]:
+    """The cases of one job, all of one (mode, push start), in order (runs in a worker)."""
+    extra = () if early_stop else (False,)
+    return [run_case(s, model, c, *extra) for c in cases]
+
+
+def make_jobs(cases: list[Case], chunk: int) -> list[list[Case]]:
+    """Jobs of at most ``chunk`` cases of one (mode, push start) each: the runs that share
+    their pre-push part. A group's cases are dealt round-robin, so that the costly ones
+    (near a threshold, where OSQP hits its iteration cap) spread over its jobs."""
+    groups: dict[tuple, list[Case]] = {}
+    for c in cases:
+        groups.setdefault((c.mode, c.start), []).append(c)
+    jobs = []
+    for g in groups.values():
+        n = -(-len(g) // chunk)
+        jobs += [g[i::n] for i in range(n)]
+    return jobs
+
+
 # ------------------------------------------------------------------ runners
 class LocalRunner:
     def __init__(self, workers: int):
+        # One BLAS / OpenMP thread per worker: the workers fill the cores already, and a
+        # single-threaded worker may fork (see _lipm_verdict). Spawned workers inherit it.
+        for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
+            os.environ[var] = "1"
         self.pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
 
     def submit(self, fn, *args):
@@ -179,15 +226,18 @@ class Sweep:
         if not todo:
             return
         from tqdm import tqdm
-        extra = () if self.early_stop else (False,)
-        futures = {self.runner.submit(run_case, self.s, self.model, c, *extra): c for c in todo}
+        # At least 16 jobs where there are that many cases: a bisection round's cases each
+        # go alone, so that the workers finish the round together.
+        chunk = max(1, min(JOB_CASES, len(todo) // 16))
+        futures = {self.runner.submit(run_job, self.s, self.model, job, self.early_stop): job
+                   for job in make_jobs(todo, chunk)}
         bar = tqdm(total=len(todo), desc=desc, disable=not self.progress, leave=False)
         try:
             for fut in self.runner.as_completed(list(futures)):
-                c = futures[fut]
-                self.done[c.key] = fut.result()
+                for c, r in zip(futures[fut], fut.result()):
+                    self.done[c.key] = r
                 self.write()
-                bar.update(1)
+                bar.update(len(futures[fut]))
         finally:
             bar.close()
 
@@ -325,9 +375,7 @@ def cmd_sweep(args) -> int:
             raise SweepError(f"--workers: must be >= 1, got {args.workers}")
         if args.dask:
             runner = DaskRunner(args.dask)
-        elif args.workers == 1:
-            runner = SerialRunner()
-        else:
+        else:    # a worker process even for one: it can fork, this one cannot (tqdm's thread)
             runner = LocalRunner(args.workers or os.cpu_count() or 1)
     except (SweepError, ScenarioError) as e:
         raise UserError(str(e))

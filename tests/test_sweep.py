@@ -70,6 +70,14 @@ def test_results_written_as_cases_finish_and_resume_skips_them(monkeypatch, scen
     assert 0 < len(calls3) < len(calls)
 
 
+def test_jobs_hold_one_mode_and_start_and_every_case_once():
+    cases = [sw.Case(m, d, st, f) for m in ("cop", "cop+cmp") for d in ("fwd", "left")
+             for st in (1.1, 1.3) for f in range(5, 105, 5)]
+    jobs = sw.make_jobs(cases, 8)
+    assert sorted(c.key for j in jobs for c in j) == sorted(c.key for c in cases)
+    assert all(len({(c.mode, c.start) for c in j}) == 1 and len(j) <= 8 for j in jobs)
+
+
 @pytest.mark.parametrize("argv,message", [
     (["--modes", "cop,hip"], "--modes: unknown value 'hip'"),
     (["--directions", "up"], "--directions: unknown value 'up'"),
@@ -136,3 +144,35 @@ def test_early_capture_stop_gives_the_full_run_verdict(scenario):
         if a["stopped_early"]:
             assert a["t_end"] < b["t_end"] - 1.0
     assert early_stops >= 2 and falls >= 2
+
+
+def _forked_and_full(s, cases):
+    """In a fresh single-threaded worker: each case through SharedPrefix (forked from one
+    pre-push simulation per mode) and as a full run."""
+    from drake_dcm.diagrams.lipm import SharedPrefix, can_fork, run_lipm_verdict
+    assert can_fork()
+    prefix = SharedPrefix()
+    out = []
+    for c in cases:
+        sc = sw.case_scenario(s, c)
+        out.append((prefix.verdict(sc), run_lipm_verdict(sc)))
+    return out
+
+
+def test_prefix_forked_verdicts_equal_full_runs(scenario):
+    """Cases around the recovery threshold of a cell (and one that falls late, and one
+    of another mode) give, forked from a shared pre-push simulation, exactly the verdict
+    of their full run: recovered, fell_at, t_end."""
+    st = scenario.push.start
+    cases = [sw.Case("cop+steps+cmp", "fwd", st, f) for f in (620.0, 630.0, 635.0, 645.0)]
+    cases += [sw.Case("cop+steps+cmp", "back", st, 0.0), sw.Case("cop+steps+cmp", "fwd", st, 0.0),
+              sw.Case("cop+steps", "fwd", st, 525.0)]
+    runner = sw.LocalRunner(1)
+    try:
+        pairs = runner.submit(_forked_and_full, scenario, cases).result()
+    finally:
+        runner.close()
+    for c, (forked, full) in zip(cases, pairs):
+        assert forked == full, (c, forked, full)
+    edge = [full for _, full in pairs[:4]]
+    assert any(v["recovered"] for v in edge) and any(v["fell_at"] for v in edge)

@@ -7,7 +7,6 @@ from pydrake.systems.analysis import Simulator
 
 from drake_dcm.gait import FootstepPlan, distance_outside
 from drake_dcm.height import HeightPlan
-from drake_dcm.scenario import load_scenario
 from drake_dcm.systems.dcm_mpc import DcmMpcController
 from drake_dcm.systems.lipm_plant import LipmPlant
 from drake_dcm.systems.push import PushDisturbance
@@ -125,3 +124,14 @@ def test_dcm_mpc_controller_holds_on_nan_state(comparison):
     assert np.allclose(ctrl.GetOutputPort("desired_cop").Eval(ctx), before)
     for name in ("desired_dcm", "desired_com", "desired_cop", "desired_cmp", "desired_hdot", "footsteps"):
         assert np.all(np.isfinite(ctrl.GetOutputPort(name).Eval(ctx)))
+
+
+def test_push_force_is_a_context_parameter():
+    p = PushDisturbance([100.0, 0.0], start=1.0, duration=0.1)
+    ctx = p.CreateDefaultContext()
+    ctx.SetTime(1.05)
+    assert p.get_output_port().Eval(ctx)[0] == 100.0
+    p.set_force(ctx, [0.0, -30.0])          # at the same time: the output's cache follows
+    assert np.array_equal(p.get_output_port().Eval(ctx), [0.0, -30.0, 0.0])
+    with pytest.raises(ValueError, match="push.force"):
+        p.set_force(ctx, [math.nan, 0.0])

@@ -4,15 +4,19 @@
 it to the end of the plan plus the settle time (or until a fall) and returns the
 log (see :mod:`drake_dcm.results` for the keys and the verdict). ``run_lipm_verdict``
 is the sweep's lean run: no loggers, and it may stop early once the robot is
-captured for good (see there).
+captured for good (see there). :class:`SharedPrefix` gives the same verdicts for
+runs that differ only in the push force, simulating their common part once.
 """
 from __future__ import annotations
 
+import dataclasses as dc
+import os
+import pickle
 import time
 
 import numpy as np
 
-from pydrake.systems.analysis import Simulator
+from pydrake.systems.analysis import Simulator, SimulatorStatus
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import LogVectorOutput
 
@@ -47,7 +51,8 @@ def build_lipm(s: Scenario, mpc_factory=None, log: bool = True):
                      "status"):
             loggers["mpc_" + name] = LogVectorOutput(ctrl.GetOutputPort(name), b, period)
     diagram = b.Build()
-    return diagram, dict(plan=plan, height=height, controller=ctrl, plant=plant, loggers=loggers)
+    return diagram, dict(plan=plan, height=height, controller=ctrl, plant=plant, push=push,
+                         loggers=loggers)
 
 
 def run_lipm(s: Scenario, mpc_factory=None) -> dict:
@@ -58,7 +63,7 @@ def run_lipm(s: Scenario, mpc_factory=None) -> dict:
     pctx = plant.GetMyContextFromRoot(ctx)
 
     def monitor(root):
-        if plant.GetOutputPort("fallen").Eval(pctx)[0] > 0.5:
+        if plant.fallen(pctx):
             return EventStatus.ReachedTermination(plant, "fell")
         return EventStatus.Succeeded()
 
@@ -79,6 +84,64 @@ def run_lipm(s: Scenario, mpc_factory=None) -> dict:
 # from CAPTURE_DELAY after the last touchdown, when the touchdown transient is over.
 CAPTURE_DEPTH = 0.02      # m
 CAPTURE_DELAY = 0.3       # s
+_TERMINATED = SimulatorStatus.ReturnReason.kReachedTerminationCondition
+
+
+class _LeanRun:
+    """The sweep's lean run of one scenario: no loggers, a monitor that ends it at a
+    fall or (``early_stop``) at early capture; it can be advanced in pieces."""
+
+    def __init__(self, s: Scenario, early_stop: bool):
+        diagram, parts = build_lipm(s, log=False)
+        self.s, self.early_stop = s, early_stop
+        self.sim = Simulator(diagram)
+        ctx = self.sim.get_mutable_context()
+        self.plant, self.plan, self.height = parts["plant"], parts["plan"], parts["height"]
+        self.push = parts["push"]
+        self.pctx = self.plant.GetMyContextFromRoot(ctx)
+        self.push_ctx = self.push.GetMyMutableContextFromRoot(ctx)
+        self.next_check = (self.plan.touchdown[-1] if self.plan.n_steps else 0.0) + CAPTURE_DELAY
+        self.captured = self.ended = False
+        self.t_end = self.plan.duration + s.sim.settle_time
+        self.sim.set_monitor(self._monitor)
+        self.sim.Initialize()
+
+    def _dcm_and_polygon(self, t):
+        com = self.plant.GetOutputPort("com_state").Eval(self.pctx)
+        w = float(self.height.omega(t))
+        return (com[:2] + com[3:5] / w, float(np.hypot(com[3], com[4])),
+                self.plant.support_polygon(self.pctx))
+
+    def _monitor(self, root):
+        if self.plant.fallen(self.pctx):
+            return EventStatus.ReachedTermination(self.plant, "fell")
+        t = root.get_time()
+        if self.early_stop and t >= self.next_check - 1e-12:
+            self.next_check = t + self.s.mpc.period
+            dcm, _, poly = self._dcm_and_polygon(t)
+            if depth_inside(poly, dcm) >= CAPTURE_DEPTH:
+                self.captured = True
+                return EventStatus.ReachedTermination(self.plant, "captured")
+        return EventStatus.Succeeded()
+
+    def advance(self, t: float) -> None:
+        if not self.ended:
+            self.ended = self.sim.AdvanceTo(t).reason() == _TERMINATED
+
+    def verdict(self) -> dict:
+        """Runs to the end (or the termination) and judges it: see run_lipm_verdict."""
+        self.advance(self.t_end)
+        t = self.sim.get_context().get_time()
+        fallen = self.plant.GetOutputPort("fallen").Eval(self.pctx)
+        out = dict(t_end=t, stopped_early=self.captured)
+        if fallen[0] > 0.5:
+            return dict(out, recovered=False, fell_at=float(fallen[1]))
+        if self.captured:
+            return dict(out, recovered=True, fell_at=None)
+        dcm, speed, poly = self._dcm_and_polygon(t)
+        ok = (t >= self.t_end - 1e-6 and distance_outside(poly, dcm) <= self.s.sim.capture_tolerance
+              and speed <= self.s.sim.capture_speed)
+        return dict(out, recovered=bool(ok), fell_at=None)
 
 
 def run_lipm_verdict(s: Scenario, early_stop: bool = True) -> dict:
@@ -89,44 +152,73 @@ def run_lipm_verdict(s: Scenario, early_stop: bool = True) -> dict:
     ``capture_tolerance`` of the support polygon and the CoM slower than
     ``capture_speed``. With it the run also ends, recovered, as soon as the early
     capture rule above holds (tests check both give the same verdicts)."""
-    diagram, parts = build_lipm(s, log=False)
-    sim = Simulator(diagram)
-    ctx = sim.get_mutable_context()
-    plant, plan, height = parts["plant"], parts["plan"], parts["height"]
-    pctx = plant.GetMyContextFromRoot(ctx)
-    t_check = (plan.touchdown[-1] if plan.n_steps else 0.0) + CAPTURE_DELAY
-    state = dict(captured=False, next=t_check)
+    return _LeanRun(s, early_stop).verdict()
 
-    def dcm_and_polygon(t):
-        com = plant.GetOutputPort("com_state").Eval(pctx)
-        w = float(height.omega(t))
-        x = plant._xv(pctx)
-        return com[:2] + com[3:5] / w, float(np.hypot(com[3], com[4])), plant.polygon(t, x)
 
-    def monitor(root):
-        if plant.GetOutputPort("fallen").Eval(pctx)[0] > 0.5:
-            return EventStatus.ReachedTermination(plant, "fell")
-        t = root.get_time()
-        if early_stop and t >= state["next"] - 1e-12:
-            state["next"] = t + s.mpc.period
-            dcm, _, poly = dcm_and_polygon(t)
-            if depth_inside(poly, dcm) >= CAPTURE_DEPTH:
-                state["captured"] = True
-                return EventStatus.ReachedTermination(plant, "captured")
-        return EventStatus.Succeeded()
+def can_fork() -> bool:
+    """Whether forking this process is safe: POSIX, and a single thread (the child gets
+    only the calling thread, so a lock another one holds -- a BLAS pool's, a Dask
+    worker's event loop's -- would stay locked in it for ever)."""
+    try:
+        return hasattr(os, "fork") and len(os.listdir("/proc/self/task")) == 1
+    except OSError:
+        return False
 
-    sim.set_monitor(monitor)
-    sim.Initialize()
-    t_end = plan.duration + s.sim.settle_time
-    sim.AdvanceTo(t_end)
-    t = ctx.get_time()
-    fallen = plant.GetOutputPort("fallen").Eval(pctx)
-    out = dict(t_end=t, stopped_early=state["captured"])
-    if fallen[0] > 0.5:
-        return dict(out, recovered=False, fell_at=float(fallen[1]))
-    if state["captured"]:
-        return dict(out, recovered=True, fell_at=None)
-    dcm, speed, poly = dcm_and_polygon(t)
-    ok = (t >= t_end - 1e-6 and distance_outside(poly, dcm) <= s.sim.capture_tolerance
-          and speed <= s.sim.capture_speed)
-    return dict(out, recovered=bool(ok), fell_at=None)
+
+class SharedPrefix:
+    """:func:`run_lipm_verdict` for runs that differ only in the push force, exactly.
+
+    The force acts from ``push.start`` on and the MPC does not know it, so all such runs
+    are one simulation up to there. It is advanced once, to half a plant step before the
+    push (no plant update has read the force yet); each force's run then continues in
+    a forked child (the OSQP workspace cannot be copied otherwise), which sends its
+    verdict back through a pipe. Only in a process where :func:`can_fork` holds. The
+    last ``keep`` prefixes are kept (a sweep has one per mode and push start), and the
+    verdict of a force already run is reused."""
+
+    def __init__(self, keep: int = 8):
+        self.keep = keep
+        self.prefixes: dict[str, tuple[_LeanRun, dict]] = {}     # least recently used first
+
+    def verdict(self, s: Scenario, early_stop: bool = True) -> dict:
+        # The scenario without its force, as text: repr round-trips every float exactly.
+        key = repr((dc.replace(s, push=dc.replace(s.push, force=[0.0, 0.0])), early_stop))
+        if key not in self.prefixes:
+            run = _LeanRun(s, early_stop)
+            run.advance(min(max(0.0, s.push.start - 0.5 * s.sim.plant_period), run.t_end))
+            self.prefixes[key] = run, {}
+            if len(self.prefixes) > self.keep:
+                del self.prefixes[next(iter(self.prefixes))]
+        run, verdicts = self.prefixes[key] = self.prefixes.pop(key)
+        force = tuple(float(v) + 0.0 for v in s.push.force)    # + 0.0: -0.0 is 0.0
+        if force not in verdicts:
+            # A run that ended before the push (a fall, or captured) is every force's.
+            verdicts[force] = run.verdict() if run.ended else self._fork(run, force)
+        return dict(verdicts[force])
+
+    @staticmethod
+    def _fork(run: _LeanRun, force) -> dict:
+        r, w = os.pipe()
+        pid = os.fork()
+        if pid == 0:                     # the child: finish this run, report, exit
+            try:
+                os.close(r)
+                try:
+                    run.push.set_force(run.push_ctx, force)
+                    msg = ("ok", run.verdict())
+                except BaseException as e:
+                    msg = ("error", f"{type(e).__name__}: {e}")
+                with os.fdopen(w, "wb") as fh:
+                    pickle.dump(msg, fh)
+            finally:
+                os._exit(0)          # no atexit handlers, no flushing of the parent's buffers
+        os.close(w)
+        with os.fdopen(r, "rb") as fh:
+            data = fh.read()
+        _, status = os.waitpid(pid, 0)
+        if not data:
+            raise RuntimeError(f"a forked LIPM run died (wait status {status})")
+        kind, v = pickle.loads(data)
+        if kind != "ok":
+            raise RuntimeError(f"a forked LIPM run failed: {v}")
+        return v

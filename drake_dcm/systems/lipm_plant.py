@@ -30,8 +30,8 @@ import math
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
-from ..dynamics import cmp_rates_from_hdot, hdot_from_cmp_rates
-from ..gait import FootstepPlan, distance_outside, project_to_polygon
+from ..dynamics import cmp_rates_xy, hdot_xy
+from ..gait import FootstepPlan, closest_point, polygon_edges
 from ..height import HeightPlan
 from ..scenario import Scenario
 
@@ -47,10 +47,10 @@ class LipmPlant(LeafSystem):
         self.dt = s.sim.plant_period
         self.mass = s.robot.mass
         self.nf = len(plan.sides)
-        self.DeclareVectorInputPort("desired_cop", 2)
-        self.DeclareVectorInputPort("desired_hdot", 2)
-        self.DeclareVectorInputPort("footsteps", 3 * plan.n_steps)
-        self.DeclareVectorInputPort("external_force", 3)
+        self._cop_in = self.DeclareVectorInputPort("desired_cop", 2)
+        self._hdot_in = self.DeclareVectorInputPort("desired_hdot", 2)
+        self._steps_in = self.DeclareVectorInputPort("footsteps", 3 * plan.n_steps)
+        self._force_in = self.DeclareVectorInputPort("external_force", 3)
         x0 = np.zeros(NFIX + 3 * self.nf)
         ref0 = plan.cop_reference(0.0)
         x0[COM] = ref0 if com0 is None else com0
@@ -69,18 +69,43 @@ class LipmPlant(LeafSystem):
                 prerequisites_of_calc=deps)
         self.DeclareVectorOutputPort("feet", 6, self._calc_feet, prerequisites_of_calc=deps)
         self._poly_key, self._poly = None, None
+        self._pendulum_const = None
+        self._touchdown = plan.touchdown.tolist()
 
     def _xv(self, ctx):
         return ctx.get_discrete_state(self._x).value()
 
     def footholds(self, x):
-        return x[NFIX:NFIX + 2 * self.nf].reshape(self.nf, 2)
+        return np.asarray(x[NFIX:NFIX + 2 * self.nf]).reshape(self.nf, 2)
 
-    def polygon(self, t, x):
+    def fallen(self, ctx) -> bool:
+        return self._xv(ctx)[12] > 0.5
+
+    def support_polygon(self, ctx) -> np.ndarray:
+        """The real support polygon now: the plan's phase with the footholds as placed."""
+        return self._support(ctx.get_time(), self._xv(ctx).tolist())[0]
+
+    def _support(self, t, x):
+        """(polygon, its :func:`polygon_edges`) at t. It changes only with the phase and
+        the footholds, so it is rebuilt only when they change."""
         key = (self.plan.phase_index(t), tuple(x[NFIX:NFIX + 2 * self.nf]))
         if key != self._poly_key:
-            self._poly_key, self._poly = key, self.plan.support_polygon(t, self.footholds(x))
+            poly = self.plan.support_polygon(t, self.footholds(x))
+            self._poly_key, self._poly = key, (poly, polygon_edges(poly))
         return self._poly
+
+    def _pendulum(self, tm):
+        """(fz, lambda, cosh(lambda dt), sinh(lambda dt)) at the step midpoint tm:
+        fz = m (g + z_ddot) and lambda^2 the LIPM stiffness; constant for a flat height."""
+        if self._pendulum_const is not None:
+            return self._pendulum_const
+        h = self.height
+        fz = self.mass * (h.g + float(h.zdd(tm)))
+        lam = math.sqrt(float(h.stiffness(tm)))
+        out = fz, lam, math.cosh(lam * self.dt), math.sinh(lam * self.dt)
+        if h.constant:
+            self._pendulum_const = out
+        return out
 
     def _calc_com(self, ctx, out):
         x, t = self._xv(ctx), ctx.get_time()
@@ -96,43 +121,68 @@ class LipmPlant(LeafSystem):
                 feet[3 * k + 2] = self.height.ground
         out.SetFromVector(feet)
 
+    def _land_feet(self, ctx, t, x) -> bool:
+        """Latch every footstep whose touchdown time has come at the adjusted footstep
+        (the nominal one if that is not finite). The footsteps input is read only then."""
+        nf, plan = self.nf, self.plan
+        steps = None
+        for j, td in enumerate(self._touchdown):
+            if not x[NFIX + 2 * nf + 2 + j] and td <= t + 1e-9:
+                if steps is None:
+                    steps = self._steps_in.Eval(ctx).tolist()
+                px, py = steps[3 * j], steps[3 * j + 1]
+                if not (math.isfinite(px) and math.isfinite(py)):
+                    px, py = plan.nominal[2 + j].tolist()
+                x[NFIX + 2 * (2 + j)], x[NFIX + 2 * (2 + j) + 1] = px, py
+                x[NFIX + 2 * nf + 2 + j] = 1.0
+        return steps is not None
+
     def _update(self, ctx, dstate):
-        t = ctx.get_time()
-        x = self._xv(ctx).copy()
+        """One exact LIPM step of the held command about the pivot c = cmp - F/(m lambda^2):
+
+            x+ = c + (x - c) cosh(lambda dt) + xd sinh(lambda dt) / lambda
+            xd+ = (x - c) lambda sinh(lambda dt) + xd cosh(lambda dt)
+
+        in plain floats (the state is ~26 numbers; per-element numpy calls cost more
+        than the arithmetic)."""
+        x = self._xv(ctx).tolist()
         if x[12] > 0.5:
             return
-        nf, plan = self.nf, self.plan
-        latched = x[NFIX + 2 * nf:]
-        steps = self.get_input_port(2).Eval(ctx).reshape(-1, 3)
-        for j in range(plan.n_steps):
-            if not latched[2 + j] and plan.touchdown[j] <= t + 1e-9:
-                p = steps[j, :2]
-                x[NFIX + 2 * (2 + j):NFIX + 2 * (3 + j)] = p if np.all(np.isfinite(p)) else plan.nominal[2 + j]
-                x[NFIX + 2 * nf + 2 + j] = 1.0
-        poly = self.polygon(t, x)
-        cop_cmd = self.get_input_port(0).Eval(ctx)
-        cop = project_to_polygon(poly, cop_cmd) if np.all(np.isfinite(cop_cmd)) else x[COP_]
-        r = self.s.robot
-        hd_cmd = self.get_input_port(1).Eval(ctx)
-        rates = cmp_rates_from_hdot(hd_cmd) if np.all(np.isfinite(hd_cmd)) else np.zeros(2)
-        rates = np.clip(rates, -r.hdot_max, r.hdot_max)
-        h_cross = cmp_rates_from_hdot(x[HM])
-        h_new = np.clip(h_cross + rates * self.dt, -r.h_max, r.h_max)
-        rates = (h_new - h_cross) / self.dt
-        h = self.height
-        tm = t + 0.5 * self.dt
-        fz = self.mass * (h.g + float(h.zdd(tm)))
-        cmp = cop + rates / fz
-        force = self.get_input_port(3).Eval(ctx)[:2]
-        force = np.where(np.isfinite(force), force, 0.0)
-        lam = math.sqrt(float(h.stiffness(tm)))
-        c_eff = cmp - force / (self.mass * lam * lam)
-        ch, sh = math.cosh(lam * self.dt), math.sinh(lam * self.dt)
-        p0, v0 = x[COM] - c_eff, x[VEL].copy()
-        x[COM] = c_eff + p0 * ch + v0 * sh / lam
-        x[VEL] = p0 * lam * sh + v0 * ch
-        x[HM] = hdot_from_cmp_rates(h_new)
-        x[COP_], x[CMP_], x[HD_] = cop, cmp, hdot_from_cmp_rates(rates)
-        if distance_outside(self.polygon(t + self.dt, x), x[COM]) > self.s.sim.fall_com_margin:
-            x[FELL] = [1.0, t + self.dt]
-        dstate.get_mutable_vector(self._x).SetFromVector(x)
+        t, dt, r = ctx.get_time(), self.dt, self.s.robot
+        landed = self._land_feet(ctx, t, x)
+        cx, cy = self._cop_in.Eval(ctx).tolist()
+        if math.isfinite(cx) and math.isfinite(cy):
+            cx, cy = closest_point(self._support(t, x)[1], cx, cy)
+        else:
+            cx, cy = x[6], x[7]
+        # Per-axis CMP rates (eq. 7), clipped to hdot_max, then to what keeps the
+        # momentum within h_max over the step.
+        hx, hy = self._hdot_in.Eval(ctx).tolist()
+        hm, hmax = r.hdot_max, r.h_max
+        if math.isfinite(hx) and math.isfinite(hy):
+            rx, ry = cmp_rates_xy(hx, hy)
+            rx, ry = min(max(rx, -hm), hm), min(max(ry, -hm), hm)
+        else:
+            rx = ry = 0.0
+        ax, ay = cmp_rates_xy(x[4], x[5])
+        nx = min(max(ax + rx * dt, -hmax), hmax)
+        ny = min(max(ay + ry * dt, -hmax), hmax)
+        rx, ry = (nx - ax) / dt, (ny - ay) / dt
+        fz, lam, ch, sh = self._pendulum(t + 0.5 * dt)
+        mx, my = cx + rx / fz, cy + ry / fz
+        fx, fy, _ = self._force_in.Eval(ctx).tolist()
+        fx, fy = (fx if math.isfinite(fx) else 0.0), (fy if math.isfinite(fy) else 0.0)
+        k = self.mass * lam * lam
+        ex, ey = mx - fx / k, my - fy / k            # effective pivot: the CMP shifted by F
+        px, py, vx, vy = x[0] - ex, x[1] - ey, x[2], x[3]
+        x[:12] = [ex + px * ch + vx * sh / lam, ey + py * ch + vy * sh / lam,
+                  px * lam * sh + vx * ch, py * lam * sh + vy * ch,
+                  *hdot_xy(nx, ny), cx, cy, mx, my, *hdot_xy(rx, ry)]
+        qx, qy = closest_point(self._support(t + dt, x)[1], x[0], x[1])
+        if math.hypot(x[0] - qx, x[1] - qy) > self.s.sim.fall_com_margin:
+            x[12], x[13] = 1.0, t + dt
+        out = dstate.get_mutable_value(self._x)
+        if landed:
+            out[:] = x
+        else:
+            out[:NFIX] = x[:NFIX]

@@ -139,7 +139,9 @@ class WbcParams:
     polish: bool = True                # OSQP solution polishing
     rho: float = 0.1                   # OSQP initial ADMM step
     adaptive_rho: bool = True
-    adaptive_rho_interval: int = 0     # 0: OSQP's default (time based)
+    # A fixed rho-adaptation interval: OSQP's default (0) derives it from the measured setup
+    # time, which made the humanoid's results depend on the machine's load.
+    adaptive_rho_interval: int = 25
     check_termination: int = 0         # OSQP: check every n iterations (0: default 25)
     scaling: int = 10                  # OSQP Ruiz scaling iterations (computed at setup)
     backend: str = "osqp"              # "osqp": persistent problem of the ``osqp`` package
