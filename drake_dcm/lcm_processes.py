@@ -68,8 +68,11 @@ MAX_LEAD = 0.002               # s, the controller's clock may lead the newest r
 MAX_LAG = 0.005                # s, robot-sim --sync: max lead over the controller's clock
 SYNC_TIMEOUT = 1.0             # s wall, robot-sim --sync: stop waiting for a silent controller
 FALL_CHECK_PERIOD = 0.005      # s sim, robot-sim: how often the fall test runs
-MPC_TIME_LIMIT = 0.003         # s wall, controller: OSQP time limit of an MPC tick (a 10 ms
-                               # period also holds five 0.5 ms WBC solves)
+# s wall, controller: OSQP time limit of an MPC tick. A 10 ms period also holds five WBC
+# solves, and a longer MPC tick delays the next command: measured on paper_fig2 at real
+# time, 3 ms gave a p99 state-to-command latency of 11-12 ms and a fall 1.4 s after the
+# push (3 of 3 runs); 1.5 ms walks and recovers.
+MPC_TIME_LIMIT = 0.0015
 
 
 def _user_error(msg):
