@@ -70,8 +70,8 @@ SYNC_TIMEOUT = 1.0             # s wall, robot-sim --sync: stop waiting for a si
 FALL_CHECK_PERIOD = 0.005      # s sim, robot-sim: how often the fall test runs
 # s wall, controller: OSQP time limit of an MPC tick. A 10 ms period also holds five WBC
 # solves, and a longer MPC tick delays the next command: measured on paper_fig2 at real
-# time, 3 ms gave a p99 state-to-command latency of 11-12 ms and a fall 1.4 s after the
-# push (3 of 3 runs); 1.5 ms walks and recovers.
+# time, 3 ms let the robot fall 1.4 s after the push in 3 of 3 runs; with 1.5 ms it
+# recovered in 3 of 5 (README, LCM section).
 MPC_TIME_LIMIT = 0.0015
 
 
