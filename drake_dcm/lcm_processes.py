@@ -710,6 +710,7 @@ def run_lockstep(scenario, t_end: float, faults=None, watchdog_timeout=WATCHDOG_
                             options=options)
     rob.hold_step(0.0)
     ctl.wait_first_state(timeout=1.0)
+    ctl.advance_to(ctl.parts["encoder"].offset)    # the first command goes out at its phase
     for _ in range(100):
         if rob.hold_step(0.0):
             break

@@ -151,10 +151,11 @@ def make_raw_subscriber(channel: str, lcm) -> LcmSubscriberSystem:
     return LcmSubscriberSystem(channel, RawLcmSerializer(), lcm)
 
 
-def make_raw_publisher(channel: str, lcm, period: float) -> LcmPublisherSystem:
+def make_raw_publisher(channel: str, lcm, period: float, offset: float = 0.0
+                       ) -> LcmPublisherSystem:
     """LcmPublisherSystem on ``channel`` publishing a :class:`RawLcmMessage` input (the
-    encoders' ``raw_message``) every ``period``."""
-    return LcmPublisherSystem(channel, RawLcmSerializer(), lcm, period)
+    encoders' ``raw_message``) every ``period``, from ``offset``."""
+    return LcmPublisherSystem(channel, RawLcmSerializer(), lcm, period, offset)
 
 
 def _as_drake_lcm(lcm):
@@ -637,11 +638,11 @@ class RobotCommandEncoder(_ValidatingSystem):
     """
 
     def __init__(self, plant, period: float = 0.001, damping_gains=None,
-                 model_instance=None, joint_names=None):
+                 model_instance=None, joint_names=None, offset: float = 0.0):
         super().__init__()
         self.set_name("robot_command_encoder")
         self.jmap = jm = JointMap(plant, model_instance, joint_names)
-        self.period = float(period)
+        self.period, self.offset = float(period), float(offset)
         kd = default_damping_gains(jm.names) if damping_gains is None else \
             np.broadcast_to(np.asarray(damping_gains, float), (jm.n,))
         self.damping_gains = jm.to_actuator_order(kd, np.arange(jm.n))  # actuator order
@@ -656,7 +657,7 @@ class RobotCommandEncoder(_ValidatingSystem):
         self._zero = np.zeros(n)
         init = self.build_bytes(*(self._zero,) * 5, MODE_DAMPING, 0, 0, 0)
         self.DeclareAbstractState(AbstractValue.Make(_EncoderMemory(init)))
-        self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, 0.0, self._on_tick)
+        self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, self.offset, self._on_tick)
         st = {self.all_state_ticket()}
         self.DeclareAbstractOutputPort("lcm_message", lambda: AbstractValue.Make(
             robot_command_t()), lambda c, o: o.set_value(self._mem(c).msg), st)
@@ -966,6 +967,9 @@ class RobotCommandDecoder(_Decoder):
 # ---------------------------------------------------------------------------------
 # builders
 # ---------------------------------------------------------------------------------
+COMMAND_PHASE = 0.05   # the command encoder's offset, as a fraction of its period
+
+
 def add_robot_lcm_interface(builder, plant, lcm, state_channel: str = "ROBOT_STATE",
                             command_channel: str = "ROBOT_COMMAND",
                             status_channel: str | None = "CONTROLLER_STATUS",
@@ -1002,11 +1006,15 @@ def add_robot_lcm_interface(builder, plant, lcm, state_channel: str = "ROBOT_STA
                                                                                lcm))
     dec = builder.AddSystem(RobotStateDecoder(plant, timeout=timeout, period=publish_period,
                                               model_instance=model_instance))
+    # The encoder runs just after the controller's own update at the same period: at
+    # the same instant, unrestricted updates (the encoder) precede discrete ones (the
+    # WBC), so at offset 0 each command carried the torques of one period earlier.
+    offset = COMMAND_PHASE * publish_period
     enc = builder.AddSystem(RobotCommandEncoder(plant, period=publish_period,
                                                 damping_gains=damping_gains,
-                                                model_instance=model_instance))
+                                                model_instance=model_instance, offset=offset))
     pub = builder.AddNamedSystem("robot_command_publisher", make_raw_publisher(
-        command_channel, lcm, publish_period))
+        command_channel, lcm, publish_period, offset))
     builder.Connect(sub.get_output_port(), dec.GetInputPort("lcm_message"))
     builder.Connect(dec.GetOutputPort("watchdog_tripped"), enc.GetInputPort("watchdog_tripped"))
     builder.Connect(dec.GetOutputPort("state_utime"), enc.GetInputPort("state_utime"))
