@@ -512,11 +512,11 @@ class SparseDcmMpc:
         constants (:func:`fold_fixed_slots`) and the QP has no slot columns.
         ``cmp=False`` (CMP modulation off): no hd and H states (:class:`Layout`).
 
-        ``max_iter``: the real-time iteration cap (~45 us an iteration at N = 100). After
+        ``max_iter``: the real-time iteration cap (~30 us an iteration at N = 100, a termination check ~26 us). After
         pushes near the recoverable limit the |H| budget rows stay active over many
         samples and ADMM converges slowly (a cold OSQP did not converge in 20000
         iterations on such a tick, an interior-point solver did); the cap bounds the
-        tick near 7 ms, the iterate is used when it passes ACCEPT_PRIM / ACCEPT_DUAL and
+        tick near 5 ms, the iterate is used when it passes ACCEPT_PRIM / ACCEPT_DUAL and
         the next ticks continue from it. Measured on the sweep's bisection (3 cells):
         400 -> 150 moved one max recovered force by one 5 N step and cut the time 40 %;
         100 gave more fallback ticks (8 on a 320 N lateral push, against <= 5)."""
