@@ -512,10 +512,11 @@ class SparseDcmMpc:
         constants (:func:`fold_fixed_slots`) and the QP has no slot columns.
         ``cmp=False`` (CMP modulation off): no hd and H states (:class:`Layout`).
 
-        ``max_iter``: the real-time iteration cap (~30 us an iteration at N = 100, a termination check ~26 us). After
-        pushes near the recoverable limit the |H| budget rows stay active over many
-        samples and ADMM converges slowly (a cold OSQP did not converge in 20000
-        iterations on such a tick, an interior-point solver did); the cap bounds the
+        ``max_iter``: the real-time iteration cap (~30 us an iteration at N = 100, ~26 us
+        a termination check). After pushes near the recoverable limit the support
+        bounds (and with the CMP the |H| budget) stay active over many samples and ADMM
+        converges slowly, in every mode (a cold OSQP needed thousands of iterations on
+        such ticks, an interior-point solver 8-10); the cap bounds the
         tick near 5 ms, the iterate is used when it passes ACCEPT_PRIM / ACCEPT_DUAL and
         the next ticks continue from it. Measured on the sweep's bisection (3 cells):
         400 -> 150 moved one max recovered force by one 5 N step and cut the time 40 %;
