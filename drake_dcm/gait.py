@@ -178,15 +178,8 @@ def depth_inside(polygon: np.ndarray, p) -> float:
     """Signed distance from p to the nearest edge line of a convex CCW polygon:
     positive inside (how far p could move before leaving), <= 0 outside."""
     px, py = float(p[0]), float(p[1])
-    pts = polygon.tolist()
-    n = len(pts)
-    depth = math.inf
-    for i in range(n):
-        ax, ay = pts[i]
-        bx, by = pts[(i + 1) % n]
-        ex, ey = bx - ax, by - ay
-        depth = min(depth, (ex * (py - ay) - ey * (px - ax)) / max(math.hypot(ex, ey), 1e-18))
-    return depth
+    return min((ex * (py - ay) - ey * (px - ax)) / math.sqrt(ee)
+               for ax, ay, ex, ey, ee in polygon_edges(polygon))
 
 
 def project_to_polygon(polygon: np.ndarray, p) -> np.ndarray:

@@ -197,6 +197,7 @@ class ProblemBuilder:
             self._dcm_matrix = self._dcm_reference(*self._discrete_cache, self.Tk, np.eye(self.N + 1))
         self._slot_cache = {}
         self._time_memo = {}
+        self._time_last = (None, None)
         if not self.height.constant:
             self.TIME_MEMO = 1024
         self._half = np.asarray(plan.foot_half, dtype=float)[None, :]
@@ -276,6 +277,8 @@ class ProblemBuilder:
         same times again. :meth:`warm_up` fills the memo for a whole plan at start."""
         key = round(t * 1e9)
         hit = self._time_memo.get(key)
+        if hit is None and self._time_last[0] == key:
+            hit = self._time_last[1]      # a tick asks three times, memo full or not
         if hit is not None:
             return hit
         N, m = self.N, self.m
@@ -315,6 +318,7 @@ class ProblemBuilder:
                    sup=sup, groups=dsp_groups(sup[:self.K]), touchdown_k=touchdown_k)
         if len(self._time_memo) < self.TIME_MEMO:
             self._time_memo[key] = hit
+        self._time_last = (key, hit)
         return hit
 
     def warm_up(self, t_end: float) -> None:
