@@ -71,7 +71,7 @@ FALL_CHECK_PERIOD = 0.005      # s sim, robot-sim: how often the fall test runs
 # s wall, controller: OSQP time limit of an MPC tick. A 10 ms period also holds five WBC
 # solves, and a longer MPC tick delays the next command: measured on paper_fig2 at real
 # time, 3 ms let the robot fall 1.4 s after the push in 3 of 3 runs; with 1.5 ms it
-# recovered in 3 of 5 (README, LCM section).
+# recovered in 4 of 6 (README, LCM section).
 MPC_TIME_LIMIT = 0.0015
 
 

@@ -14,7 +14,8 @@ therefore not diagonal, but its sparsity pattern is fixed: tridiagonal bands
 (p, p) blocks from the tracking terms (their values change every tick with the
 CoP reference's slot weights), and (cop_N, xi_N), (cop_N, x_N) from the terminal
 penalty. Per axis 5N + m variables (the former 9N + 2m + 2); m = 0 when step
-adjustment is off, the fixed slots then being folded into the constants.
+adjustment is off, the fixed slots then being folded into the constants, and 3N
+states (no hd, H) when CMP modulation is off (:class:`Layout`).
 
 Cost (eq. 10, each term weighted by the interval length T_k):
     a1 |cop_dot|^2 + a2 |Hdot|^2 + a3 |Hddot|^2 + a4 |cop - cop_ref|^2
@@ -176,7 +177,9 @@ class FixedRows:
     the tick): dynamics 3N (xi, x, H per interval), support lo N, support hi N,
     terminal hd/H 2, terminal cop-xi / cop-x 2 (bounded only when hard), slot (fixed
     value / reach) m, eq. (15) N (one row per sample), |hd| N, |H| N; then the DSP
-    hull edges K (both axes; K = Layout.K leading samples). Constant coefficients are stored once; a tick writes only the ones that
+    hull edges K (both axes; K = Layout.K leading samples). Without the CMP
+    (``Layout.cmp`` False) the H dynamics, terminal hd/H, |hd| and |H| rows are
+    absent. Constant coefficients are stored once; a tick writes only the ones that
     change (dynamics when Ad/Bd change, the slot indicators, the hull normals).
     """
 
@@ -706,7 +709,8 @@ class SparseDcmMpc:
 
     def _project(self, d, z):
         """Make the single-variable equalities exact (ADMM meets them to eps only):
-        fixed / unused slots, and hd = H = 0 when the CMP is off."""
+        fixed / unused slots, and hd = H = 0 when the CMP is off in a layout that keeps
+        those states."""
         lay, N, nx = self.lay, self.lay.N, self.lay.nx
         zz = z.reshape(2, lay.per_axis)
         used = d.slot_step >= 0
