@@ -760,7 +760,7 @@ def add_lcm_parsers(sub):
                    help="s (wall) to wait for the first robot state")
     c.add_argument("--log", help="write the controller-side log (.npz)")
     c.add_argument("--mpc-time-limit", type=float, default=MPC_TIME_LIMIT,
-                   help="s, wall-clock limit of one MPC solve (default 0.003; 0: none)")
+                   help=f"s, wall-clock limit of one MPC solve (default {MPC_TIME_LIMIT:g}; 0: none)")
     c.set_defaults(func=cmd_controller)
 
     r = sub.add_parser("robot-sim", help="simulate the humanoid behind the LCM robot driver")

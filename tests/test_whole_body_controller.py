@@ -372,3 +372,33 @@ def test_controller_subdiagram_feeds_desired_h():
         hc = h3.CreateDefaultContext()
         h3.get_input_port().FixValue(hc, [3.0, -4.0])
         np.testing.assert_allclose(h3.get_output_port().Eval(hc), [3.0 * gain, -4.0 * gain, 0.0])
+
+
+def test_swing_knee_is_not_driven_through_its_limit(standing):
+    """A straight swing knee (at its 0 limit) still extending at 2 rad/s, the foot
+    target ahead: without the joint-limit rows the QP decelerates the knee too late to
+    stop at the limit (the joint stop then blocks it and the foot no longer moves as
+    planned: the straight trailing knee kept the swing foot on the ground); with them
+    the knee acceleration is at least the stop-in-time bound 2 (0 - q - T v) / T^2."""
+    plant, ctx, _ = standing
+    pc = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(pc, plant.GetPositionsAndVelocities(ctx))
+    knee = plant.GetJointByName("l_knee")
+    plant.GetJointByName("l_hip_pitch").set_angle(pc, 0.4)
+    plant.GetJointByName("l_ankle_pitch").set_angle(pc, -0.4)
+    knee.set_angle(pc, 0.0)
+    knee.set_angular_rate(pc, -2.0)
+    x = plant.GetPositionsAndVelocities(pc)
+    c = plant.CalcCenterOfMassPositionInWorld(pc)
+    target = np.zeros(12)
+    target[:3] = robot.foot_frames(plant)[0].CalcPoseInWorld(pc).translation() + [0.1, 0.0, 0.0]
+    T = 0.05
+    bound = 2.0 * (0.0 - 0.0 - T * -2.0) / T ** 2
+    acc = {}
+    for horizon in (0.0, T):
+        wbc = WholeBodyController(plant, mu=0.7, params=WbcParams(joint_limit_horizon=horizon))
+        sol = wbc.solve(x, c, np.zeros(3), np.zeros(3), np.zeros(3), [0, 1], target)
+        assert sol.ok
+        acc[horizon] = sol.vdot[knee.velocity_start()]
+    assert acc[0.0] < bound - 10.0, acc
+    assert acc[T] > bound - 0.1, acc

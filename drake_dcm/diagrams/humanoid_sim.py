@@ -101,8 +101,14 @@ class HumanoidOptions:
 
 def humanoid_wbc_params() -> WbcParams:
     """The WBC weights/gains tuned for walking (differences from WbcParams defaults)."""
+    # w_hdot: at WbcParams' 1e-3 the QP realised the CoM acceleration through whatever
+    # momentum rate was cheapest: on paper_fig2's 10 x 8 cm contact patches the CoP
+    # lagged the weight transfer, the upper body took up to 17 N.m.s the MPC did not plan,
+    # the MPC's problem became infeasible and the unpushed walk fell at 3.6 s. 1 tracks
+    # the planned Hdot (measured: no fallback with or without the push; 0.1 still fell,
+    # 10 lost the 400 N pushes on paper_comparison).
     return WbcParams(stance_damping=20.0, kp_swing=1600.0, kd_swing=80.0, polish=False,
-                     w_com=1e4, w_torso=5.0,
+                     w_com=1e4, w_torso=5.0, w_hdot=1.0,
                      eps=1e-4, check_termination=10, scaling=0)
 
 

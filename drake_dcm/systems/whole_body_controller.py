@@ -20,6 +20,9 @@ Hard constraints
   * ``f_min <= f_z <= f_max`` on stance corners, ``f = 0`` on swing corners;
   * ``|tau| <= effort limit`` of the leg and torso actuators (linear in y); the
     arms' limits are applied by clipping.
+  * swing-leg joint limits as acceleration bounds that stop each joint at its
+    position limit within ``joint_limit_horizon`` T:
+    ``2 (q_min - q - T v) / T^2 <= vdot_j <= 2 (q_max - q - T v) / T^2``.
 
 Costs (weighted least squares, see :class:`WbcParams`)
   * linear momentum rate: ``sum f / m + g = a_com_cmd``, with
@@ -131,6 +134,8 @@ class WbcParams:
     min_normal_force: float = 1.0      # per stance corner [N]
     max_normal_force: float = 3000.0   # per corner [N]
     stance_damping: float = 0.0        # k_stance: foot-velocity damping in the stance constraint [1/s]
+    joint_limit_horizon: float = 0.05  # s, swing-leg joint limits as acceleration bounds
+                                       # (0: off)
     # fallback
     fallback_damping: float = 5.0      # joint damping of the fallback [N m s/rad]
     # solver
@@ -247,6 +252,12 @@ class WholeBodyController(LeafSystem):
         self._neg_effort = -self._effort
         self._q_act = np.array([plant.get_joint_actuator(i).joint().position_start()
                                 for i in plant.GetJointActuatorIndices()])
+        # the leg joints (left leg then right, robot.LEG_JOINTS order): q, v index, limits
+        legs = [plant.GetJointByName(f"{side}_{j}") for side in "lr" for j in robot.LEG_JOINTS]
+        self._lim_q = np.array([j.position_start() for j in legs])
+        self._lim_v = np.array([j.velocity_start() for j in legs])
+        self._q_lo = np.array([j.position_lower_limits()[0] for j in legs])
+        self._q_hi = np.array([j.position_upper_limits()[0] for j in legs])
         # nominal posture (actuator order)
         tmp = plant.CreateDefaultContext()
         robot.standing_posture(plant, tmp, com_height=self._p.nominal_com_height)
@@ -340,10 +351,14 @@ class WholeBodyController(LeafSystem):
         self._r_tau = slice(k, k + ntr)
         k += ntr
         self._r_fb = slice(k, k + NF)
-        self._m = k + NF
+        k += NF
+        # joint position limits of the swing leg (6 rows per leg, left then right)
+        self._r_lim = slice(k, k + 6 * N_FEET)
+        self._m = k + 6 * N_FEET
         self._A_full = np.zeros((self._m, ny))
         self._A_full[self._r_fr] = A_fr
         self._A_full[self._r_fb, nv:] = np.eye(NF)
+        self._A_full[self._r_lim.start + np.arange(6 * N_FEET), self._lim_v] = 1.0
         self._l_full = np.full(self._m, -np.inf)
         self._u_full = np.full(self._m, np.inf)
         self._u_full[self._r_fr] = 0.0
@@ -490,6 +505,18 @@ class WholeBodyController(LeafSystem):
         A[self._r_tau] = SA[tr]
         l[self._r_tau] = -self._effort[tr] - Sh[tr]
         u[self._r_tau] = self._effort[tr] - Sh[tr]
+        # swing-leg joint limits: the acceleration that stops at the limit within T
+        # (a joint the QP drives into its stop no longer moves as planned: the straight
+        # trailing knee kept the swing foot on the ground)
+        T = P.joint_limit_horizon
+        if T > 0.0:
+            qj, vj = q[self._lim_q], v[self._lim_v]
+            l[self._r_lim] = 2.0 * (self._q_lo - qj - T * vj) / (T * T)
+            u[self._r_lim] = 2.0 * (self._q_hi - qj - T * vj) / (T * T)
+        for i in range(N_FEET):
+            if stance[i] or not T > 0.0:   # (the OSQP problems hold the swing leg's rows only)
+                rl = slice(self._r_lim.start + 6 * i, self._r_lim.start + 6 * i + 6)
+                l[rl], u[rl] = -np.inf, np.inf
 
         if self._osqp is not None:
             sol = self._solve_osqp(Q, lin, A, l, u, (bool(stance[0]), bool(stance[1])))
@@ -588,7 +615,7 @@ class WholeBodyController(LeafSystem):
         values (OSQP computes its Ruiz scaling once, at setup). Variables
         y = [vdot, f]; rows of A: base dynamics (6), stance (6 per stance foot),
         friction pyramids (16 per stance foot), torque limits (legs, torso), force
-        bounds (12 per stance foot)."""
+        bounds (12 per stance foot), joint limits (6 per swing leg)."""
         self._osqp = None
         if self._p.backend == "drake":
             return
@@ -604,6 +631,7 @@ class WholeBodyController(LeafSystem):
         pat[self._r_fr] = self._A_fr != 0
         pat[self._r_tau] = True
         pat[self._r_fb] = self._A_full[self._r_fb] != 0
+        pat[self._r_lim] = self._A_full[self._r_lim] != 0
         self._pattern = pat
         self._osqp_mod, self._sp = osqp, sp
         self._osqp = {}
@@ -633,6 +661,9 @@ class WholeBodyController(LeafSystem):
         for i in range(N_FEET):
             if mode[i]:
                 ri.append(self._r_fb.start + 12 * i + np.arange(12))
+        for i in range(N_FEET):
+            if not mode[i]:
+                ri.append(self._r_lim.start + 6 * i + np.arange(6))
         vi, ri = np.concatenate(vi), np.concatenate(ri)
         pat = self._pattern[np.ix_(ri, vi)]
         n, m = len(vi), len(ri)
