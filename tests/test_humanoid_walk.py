@@ -86,3 +86,20 @@ def test_early_capture_stop_matches_the_full_verdict():
         hs._simulate = real
     assert early == full == (True, None)
     assert stops[0] < stops[1] - 1.0, stops
+
+
+def test_humanoid_walks_paper_fig2_without_its_push():
+    """paper_fig2 unpushed, through the first three steps and the start of the height
+    change, on its 10 x 8 cm contact patches. It fell at 3.6 s while the pushed walk
+    recovered: the straight trailing knee held the swing foot on the ground (now the
+    WBC's swing-leg joint-limit rows), and the momentum the upper body took in double
+    support, which the MPC did not plan, made the MPC infeasible (now w_hdot)."""
+    s = load_scenario("paper_fig2")
+    s.push.force = [0.0, 0.0]
+    log = run_humanoid(s, t_end=5.3)
+    assert not bool(log["fell"]), f"fell at {float(log['fell_at'])}"
+    status = np.asarray(log["mpc_status"])
+    assert np.sum(status == 1) == 0, "MPC fell back to its previous plan"
+    # three steps landed (touchdowns at 3.0, 4.02 and 5.04 s): the feet really moved
+    assert np.mean(log["left_sole"][-10:, 0]) > 1.1
+    assert np.mean(log["right_sole"][-10:, 0]) > 0.7
