@@ -3,7 +3,7 @@ import numpy as np
 import pytest
 
 from drake_dcm.gait import FootstepPlan
-from drake_dcm.systems.swing_foot import SwingFootTrajectory, swing_point
+from drake_dcm.systems.swing_foot import BUMP_PEAK, SwingFootTrajectory, swing_point
 
 STEPS = [("left", [0.3, 0.1]), ("right", [0.6, -0.1]), ("left", [0.6, 0.1])]
 
@@ -34,11 +34,14 @@ def test_swing_path_end_points_apex():
         pos, vel = swing_point(p0, p1, s, 0.6, 0.06)
         np.testing.assert_allclose(pos, expect, atol=1e-12)
         np.testing.assert_allclose(vel, 0.0, atol=1e-12)
-    pos, vel = swing_point(p0, p1, 0.5, 0.6, 0.06)
+    pos, vel = swing_point(p0, p1, BUMP_PEAK, 0.6, 0.06)
     assert abs(pos[2] - 0.06) < 1e-12 and abs(vel[2]) < 1e-12
+    pos, _ = swing_point(p0, p1, 0.5, 0.6, 0.06)
     np.testing.assert_allclose(pos[:2], 0.5 * (p0[:2] + p1[:2]))
     zs = [swing_point(p0, p1, s, 0.6, 0.06)[0][2] for s in np.linspace(0, 1, 101)]
     assert max(zs) == pytest.approx(0.06, abs=1e-9)
+    # lift first: most of the apex within the first quarter of the swing
+    assert swing_point(p0, p1, 0.25, 0.6, 0.06)[0][2] > 0.7 * 0.06
     # velocity is the derivative of position
     h = 1e-6
     a, _ = swing_point(p0, p1, 0.3 - h, 0.6, 0.06)
@@ -62,8 +65,9 @@ def test_system_schedule_and_swing(plan):
     tgt, sched = _eval(sys, ctx, lo, steps)
     np.testing.assert_array_equal(sched, [0.0, 1.0])
     np.testing.assert_allclose(tgt[0:3], [0.0, 0.1, 0.0], atol=1e-12)
-    tgt, _ = _eval(sys, ctx, 0.5 * (lo + td), steps)
+    tgt, _ = _eval(sys, ctx, lo + BUMP_PEAK * (td - lo), steps)
     assert tgt[2] == pytest.approx(0.06)
+    tgt, _ = _eval(sys, ctx, 0.5 * (lo + td), steps)
     np.testing.assert_allclose(tgt[0:2], [0.15, 0.1])
     assert np.all(np.isfinite(tgt))
     assert tgt[3] > 0.0           # moving forward
@@ -74,7 +78,7 @@ def test_system_schedule_and_swing(plan):
     np.testing.assert_array_equal(sched, [1.0, 1.0])
     np.testing.assert_allclose(tgt[0:3], [0.3, 0.1, 0.0])
     # right foot swings in step 1
-    tgt, sched = _eval(sys, ctx, plan.liftoff[1] + 0.3, steps)
+    tgt, sched = _eval(sys, ctx, plan.liftoff[1] + BUMP_PEAK * 0.6, steps)
     np.testing.assert_array_equal(sched, [1.0, 0.0])
     assert tgt[8] == pytest.approx(0.06)
     np.testing.assert_allclose(tgt[0:3], [0.3, 0.1, 0.0])

@@ -4,13 +4,18 @@ For a foot in swing (single support of the footstep it is placed on, between
 ``plan.liftoff[j]`` and ``plan.touchdown[j]``) the target is
 
     p_xy(s) = p0_xy + (p1_xy - p0_xy) * q(s)
-    p_z(s)  = p0_z  + (p1_z  - p0_z)  * q(s) + apex * 64 s^3 (1 - s)^3
+    p_z(s)  = p0_z  + (p1_z  - p0_z)  * q(s) + apex * C s^2 (1 - s)^3
 
 with s = (t - liftoff) / ssp, q the quintic smoothstep (zero velocity and
 acceleration at both ends), p0 the sole position latched at lift-off and p1
 the CURRENT adjusted footstep from the MPC: when the MPC moves a footstep the
-end point moves with it (re-targeted every evaluation). At s = 1/2 the bump
-term equals ``apex`` (the bump has zero velocity at both ends as well). A
+end point moves with it (re-targeted every evaluation). The bump peaks at
+s = 0.4 (C = 1 / (0.4^2 0.6^3)), where it equals ``apex``, and has zero velocity
+at both ends. It lifts first: at a quarter of the swing the foot is at 0.76 apex
+(the symmetric 64 s^3 (1 - s)^3 gave 0.42), because a trailing leg that is almost
+straight at lift-off lowers its foot while the hip swings it forward; with the
+symmetric bump the foot dragged 2-6 mm above the ground and stubbed (paper_fig2
+unpushed and paper_comparison over LCM, README). A
 stance foot gets its measured sole position (or, without the optional
 ``feet_measured`` input, its foothold) and zero velocity.
 
@@ -37,10 +42,14 @@ from ..gait import FootstepPlan
 from ..height import smoothstep5
 
 
+BUMP_PEAK = 0.4                              # swing phase of the apex
+_C = 1.0 / (BUMP_PEAK**2 * (1.0 - BUMP_PEAK)**3)
+
+
 def bump(s):
-    """64 s^3 (1-s)^3 (peak 1 at s = 1/2) and its derivative in s."""
+    """C s^2 (1-s)^3 (peak 1 at s = BUMP_PEAK) and its derivative in s."""
     s = float(np.clip(s, 0.0, 1.0))
-    return 64.0 * s**3 * (1 - s)**3, 64.0 * (3 * s**2 * (1 - s)**3 - 3 * s**3 * (1 - s)**2)
+    return _C * s**2 * (1 - s)**3, _C * (2 * s * (1 - s)**3 - 3 * s**2 * (1 - s)**2)
 
 
 def swing_point(p0, p1, s, T, apex):
