@@ -3,7 +3,7 @@
 Near the edge of recovery the humanoid's outcome flips with small changes (a few ms of
 state latency, a weight), so one run says little about a tuning. This runs a fixed set:
 
-- 10 in-process runs (``run_humanoid``): paper_fig2 with 0, 250 and 300 N; paper_comparison
+- 10 in-process runs (``run_humanoid_verdict``, the humanoid sweep's lean run): paper_fig2 with 0, 250 and 300 N; paper_comparison
   with no push, 220 N forward, 260 N and 270 N left, 170 N right, 400 N forward and back;
 - 8 lock-step LCM runs (``run_lockstep``) of paper_fig2, with and without its push, at
   4, 6, 8 and 10 ms of added state latency;
@@ -16,7 +16,7 @@ tuning gives the same score on any machine (no real time, no time limits).
     python tools/robustness_score.py --wbc w_hdot=3,k_ang_momentum=3 --options swing_apex=0.08
 
 ``--wbc``: WbcParams fields over ``humanoid_wbc_params()``; ``--options``: HumanoidOptions
-fields. Values are numbers. About 3.5 min on 2 cores.
+fields. Values are numbers. About 90 s on 2 cores.
 """
 from __future__ import annotations
 
@@ -51,7 +51,8 @@ def _pairs(text: str, what: str, cls) -> dict:
 
 def _run(job):
     kind, name, force, latency, wbc, options = job
-    from drake_dcm.diagrams.humanoid_sim import HumanoidOptions, humanoid_wbc_params, run_humanoid
+    from drake_dcm.diagrams.humanoid_sim import (HumanoidOptions, humanoid_wbc_params,
+                                                 run_humanoid_verdict)
     from drake_dcm.lcm_processes import run_lockstep
     from drake_dcm.scenario import load_scenario
     from drake_dcm.systems.lcm_faults import StreamFaults
@@ -59,8 +60,7 @@ def _run(job):
     s = load_scenario(name)
     s.push.force = list(force)
     if kind == "in-process":
-        log = run_humanoid(s, options=opt)
-        return None if not bool(log["fell"]) else float(log["fell_at"])
+        return run_humanoid_verdict(s, opt)[1]      # the sweep's lean run: fell_at or None
     t_end = 6.0 if name == "paper_fig2" else 4.5
     rob, _ = run_lockstep(s, t_end, faults=StreamFaults(latency=latency) if latency else None,
                           options=opt)

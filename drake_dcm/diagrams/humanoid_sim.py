@@ -106,8 +106,9 @@ def humanoid_wbc_params() -> WbcParams:
     # lagged the weight transfer, the upper body took up to 17 N.m.s the MPC did not plan,
     # the MPC's problem became infeasible and the unpushed walk fell at 3.6 s. 1 tracks
     # the planned Hdot (measured: no fallback with or without the push; 0.1 still fell,
-    # 10 lost the 400 N pushes on paper_comparison). w_hdot 3 with k_ang_momentum 3
-    # tolerated more LCM latency on fig2 but lost paper_comparison pushes (README, LCM).
+    # 10 lost the 400 N pushes on paper_comparison). With the earlier symmetric swing
+    # bump, w_hdot 3 with k_ang_momentum 3 tolerated more LCM latency on fig2 but lost
+    # paper_comparison pushes; compare tunings with tools/robustness_score.py.
     return WbcParams(stance_damping=20.0, kp_swing=1600.0, kd_swing=80.0, polish=False,
                      w_com=1e4, w_torso=5.0, w_hdot=1.0,
                      eps=1e-4, check_termination=10, scaling=0)
