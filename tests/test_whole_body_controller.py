@@ -402,3 +402,35 @@ def test_swing_knee_is_not_driven_through_its_limit(standing):
         acc[horizon] = sol.vdot[knee.velocity_start()]
     assert acc[0.0] < bound - 10.0, acc
     assert acc[T] > bound - 0.1, acc
+
+
+def test_swing_knee_bends_while_its_foot_rises(standing):
+    """A straight, still swing knee (at its 0 stop) with the foot target above and
+    rising: bending the knee there moves the foot back, not up, so without the
+    lift-phase bound the QP keeps the knee straight; with ``swing_knee_min`` the knee
+    accelerates at least 2 (q_min - q - T v) / T^2 towards the bend. With the target
+    descending the bound is off (the leg may reach out straight before touchdown)."""
+    plant, ctx, _ = standing
+    pc = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(pc, plant.GetPositionsAndVelocities(ctx))
+    knee = plant.GetJointByName("l_knee")
+    plant.GetJointByName("l_hip_pitch").set_angle(pc, -0.3)
+    plant.GetJointByName("l_ankle_pitch").set_angle(pc, 0.3)
+    knee.set_angle(pc, 0.0)
+    x = plant.GetPositionsAndVelocities(pc)
+    c = plant.CalcCenterOfMassPositionInWorld(pc)
+    target = np.zeros(12)
+    target[:3] = robot.foot_frames(plant)[0].CalcPoseInWorld(pc).translation() + [0.02, 0.0, 0.01]
+    kmin, Tk = 0.2, 0.1
+    bound = 2.0 * kmin / Tk ** 2
+    acc = {}
+    for name, k, vz in (("off", 0.0, 0.2), ("rising", kmin, 0.2), ("falling", kmin, -0.2)):
+        target[5] = vz
+        wbc = WholeBodyController(plant, mu=0.7, params=WbcParams(
+            swing_knee_min=k, swing_knee_horizon=Tk))
+        sol = wbc.solve(x, c, np.zeros(3), np.zeros(3), np.zeros(3), [0, 1], target)
+        assert sol.ok
+        acc[name] = sol.vdot[knee.velocity_start()]
+    assert acc["off"] < bound - 5.0, acc
+    assert acc["rising"] > bound - 0.1, acc
+    assert acc["falling"] < bound - 5.0, acc

@@ -109,8 +109,12 @@ def humanoid_wbc_params() -> WbcParams:
     # 10 lost the 400 N pushes on paper_comparison). With the earlier symmetric swing
     # bump, w_hdot 3 with k_ang_momentum 3 tolerated more LCM latency on fig2 but lost
     # paper_comparison pushes; compare tunings with tools/robustness_score.py.
+    # swing_knee_min: after fig2's push the trailing knee left double support straight
+    # (0.001 rad over LCM, 0.04 in process) and stayed at its stop through the swing; the
+    # foot dipped to 5 mm and the CoM at the next touchdown was 2.2 cm from the in-process
+    # run. 0.15 / 0.2 / 0.3 rad all gave 0.7 cm and the robustness score stays 21 of 21.
     return WbcParams(stance_damping=20.0, kp_swing=1600.0, kd_swing=80.0, polish=False,
-                     w_com=1e4, w_torso=5.0, w_hdot=1.0,
+                     w_com=1e4, w_torso=5.0, w_hdot=1.0, swing_knee_min=0.2,
                      eps=1e-4, check_termination=10, scaling=0)
 
 

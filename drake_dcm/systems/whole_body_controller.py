@@ -22,7 +22,11 @@ Hard constraints
     arms' limits are applied by clipping.
   * swing-leg joint limits as acceleration bounds that stop each joint at its
     position limit within ``joint_limit_horizon`` T:
-    ``2 (q_min - q - T v) / T^2 <= vdot_j <= 2 (q_max - q - T v) / T^2``.
+    ``2 (q_min - q - T v) / T^2 <= vdot_j <= 2 (q_max - q - T v) / T^2``;
+    while the swing foot's target rises, the knee's q_min is ``swing_knee_min``
+    (horizon ``swing_knee_horizon``): at the straight-knee singularity bending the
+    knee moves the foot back, not up, so the QP kept a straight trailing knee at its
+    stop and the foot was dragged forward instead of lifted.
 
 Costs (weighted least squares, see :class:`WbcParams`)
   * linear momentum rate: ``sum f / m + g = a_com_cmd``, with
@@ -136,6 +140,9 @@ class WbcParams:
     stance_damping: float = 0.0        # k_stance: foot-velocity damping in the stance constraint [1/s]
     joint_limit_horizon: float = 0.05  # s, swing-leg joint limits as acceleration bounds
                                        # (0: off)
+    swing_knee_min: float = 0.0        # rad, lower bound of the swing knee while its foot
+                                       # target rises (0: off; see the module docstring)
+    swing_knee_horizon: float = 0.1    # s, the time that bound gives the knee to reach it
     # fallback
     fallback_damping: float = 5.0      # joint damping of the fallback [N m s/rad]
     # solver
@@ -258,6 +265,7 @@ class WholeBodyController(LeafSystem):
         self._lim_v = np.array([j.velocity_start() for j in legs])
         self._q_lo = np.array([j.position_lower_limits()[0] for j in legs])
         self._q_hi = np.array([j.position_upper_limits()[0] for j in legs])
+        self._knee = [6 * i + robot.LEG_JOINTS.index("knee") for i in range(N_FEET)]
         # nominal posture (actuator order)
         tmp = plant.CreateDefaultContext()
         robot.standing_posture(plant, tmp, com_height=self._p.nominal_com_height)
@@ -513,6 +521,13 @@ class WholeBodyController(LeafSystem):
             qj, vj = q[self._lim_q], v[self._lim_v]
             l[self._r_lim] = 2.0 * (self._q_lo - qj - T * vj) / (T * T)
             u[self._r_lim] = 2.0 * (self._q_hi - qj - T * vj) / (T * T)
+            Tk = P.swing_knee_horizon
+            for i in range(N_FEET):
+                if P.swing_knee_min > 0.0 and not stance[i] and swing_target[6 * i + 5] > 0.0:
+                    j = self._knee[i]
+                    lo = 2.0 * (max(self._q_lo[j], P.swing_knee_min) - qj[j] - Tk * vj[j]) / (Tk * Tk)
+                    r = self._r_lim.start + j
+                    l[r] = min(max(l[r], lo), u[r])
         for i in range(N_FEET):
             if stance[i] or not T > 0.0:   # (the OSQP problems hold the swing leg's rows only)
                 rl = slice(self._r_lim.start + 6 * i, self._r_lim.start + 6 * i + 6)
