@@ -51,7 +51,11 @@ Backends (``SparseDcmMpc(..., backend=)``):
              matrix update (~40 % of the update's time); instead the variables and
              rows are equilibrated once, at setup, by a fixed diagonal scaling of
              the first tick's matrices (``_Scaling``), which keeps the iteration
-             counts of OSQP's scaling at none of the per-tick cost.
+             counts of OSQP's scaling at none of the per-tick cost. On top of it,
+             each tick scales the inequality rows that the warm start holds
+             active by ACTIVE_ROW_SCALE (3): a rho 9 times larger where the
+             support bounds and budgets bind, which OSQP's single rho cannot give
+             (measured after a 650 N push: capped ticks 52 -> 34, fallbacks 4 -> 0).
     "drake"  the MathematicalProgram solved with Drake's OsqpSolver each tick (the
              original path; converts the program every call, dense Hessian: for
              tests only).
@@ -267,6 +271,7 @@ class FixedRows:
         self.pos = {name: np.stack([inv[self.var[(ax, name)]] for ax in range(2)])
                     for name in ("Mn", "Mp", "lo", "hi", "slot", "reach15", "hull_n", "hull_w")}
         self._ar_m = np.arange(m)
+        self._neg_eye = np.vstack([-np.eye(m), np.zeros((1, m))])
         self._ar_k = np.arange(1, N + 1)
         self._lo = np.zeros(r); self._hi = np.zeros(r)
         self._dyn_key = None
@@ -285,7 +290,6 @@ class FixedRows:
         """(Ax in CSC data order, lo, hi). Entries and bounds that cannot change between
         ticks of one problem (structural coefficients, the zero rows of the dynamics,
         the terminal and budget bounds) are written only when their inputs change."""
-        ar_m = self._ar_m
         v, lo, hi, S, pos = self._v, self._lo, self._hi, self.stack, self.pos
         used = d.slot_step >= 0
         key = (id(d.Ad), id(d.Bd))
@@ -309,9 +313,10 @@ class FixedRows:
             self._const_key = const
         # initial-state rows: Mn_0 psi_1 = -Mp_0 psi_0
         lo[self._dyn0] = hi[self._dyn0] = -(d.psi0 @ self._Mp0.T)
-        # support: -indicator of the slot on each sample's lo / hi row, (2, N, m)
-        v[pos["lo"]] = (d.lo_slot.T[:, :, None] == ar_m).reshape(2, -1) * -1.0
-        v[pos["hi"]] = (d.hi_slot.T[:, :, None] == ar_m).reshape(2, -1) * -1.0
+        # support: -indicator of the slot on each sample's lo / hi row, (2, N, m); a row
+        # of _neg_eye per sample (its last row, index -1 = no slot, is zero)
+        v[pos["lo"]] = self._neg_eye[d.lo_slot.T].reshape(2, -1)
+        v[pos["hi"]] = self._neg_eye[d.hi_slot.T].reshape(2, -1)
         lo[S["lo"]] = d.lo.T
         hi[S["hi"]] = d.hi.T
         # slots: fixed value, unused (0), or reach from the foot stepped from; (2, m)
@@ -326,7 +331,9 @@ class FixedRows:
         tk = np.where(free & (d.touchdown_k[None, :] > 0), d.touchdown_k[None, :], -1)
         ind = self._ar_k[None, :, None] == tk[:, None, :]              # (2, N, m)
         v[pos["reach15"]] = ind.reshape(2, -1)
-        act = ind.any(axis=2)
+        act = np.zeros((2, self.lay.N), dtype=bool)
+        ax, j = np.nonzero(tk > 0)
+        act[ax, tk[ax, j] - 1] = True
         lo[S["reach15"]] = np.where(act, -d.com_distance, -INF)
         hi[S["reach15"]] = np.where(act, d.com_distance, INF)
         v[pos["hull_n"]] = d.hull_n.T
@@ -506,6 +513,9 @@ class SparseDcmMpc:
     # ``drake-dcm controller`` sets it (``--mpc-time-limit``) so that a hard tick cannot
     # stall the real-time loop.
     TIME_LIMIT = 0.0
+    # Per-tick scaling of the active inequality rows (see _solve_osqp); 1: off.
+    ACTIVE_ROW_SCALE = 3.0
+    ACTIVE_DUAL = 1e-6     # |y| above this fraction of max |y|: the row is active
     COLD_EPS = 0.1         # tolerance factor of cold-started solves
 
     def __init__(self, N: int, m: int, Tk: np.ndarray, weights, mg: float, eps: float = 1e-5,
@@ -638,43 +648,58 @@ class SparseDcmMpc:
                  np.maximum(lo, -self.LOOSE) * sc.E, np.minimum(hi, self.LOOSE) * sc.E,
                  **self.settings())
         self.workspace = ws
+        self._act = None             # the rows scaled by ACTIVE_ROW_SCALE, and their data
 
     def _solve_osqp(self, d, Px, q, Ax, lo, hi):
         tm = self.timing
         t0 = time.perf_counter()
-        sc = self.scaling
         # The per-tick calls go to osqp's extension object directly: the Python
         # wrapper's argument clipping (ours are finite already), result namespaces and
         # derivative cache were measured at ~50 us a tick (4 % of it).
         if self.workspace is None:
             self._setup(Px, q, Ax, lo, hi)
-            sc = self.scaling
-            solver = self.workspace._solver
-        else:
-            E = sc.E
-            solver = self.workspace._solver
-            solver.update_data_vec(q=q * sc.Dc, l=np.maximum(lo, -self.LOOSE) * E,
-                                   u=np.minimum(hi, self.LOOSE) * E)
-            solver.update_data_mat(P_x=Px * sc.fP, P_i=None, A_x=Ax * sc.fA, A_i=None)
-        ws = self.workspace
-        t1 = time.perf_counter()
-        cold = self._prev is None
-        if not cold:
+        sc = self.scaling
+        solver = self.workspace._solver
+        warm = self._prev is not None
+        if warm:
             x0, y0 = self._warm(d)
-            solver.warm_start(x0 * sc.Dinv, y0 * sc.cE)
+        t1 = time.perf_counter()
+        E = sc.E
+        if warm and self.ACTIVE_ROW_SCALE != 1.0:
+            # The inequality rows the warm start holds active get their scaling times
+            # ACTIVE_ROW_SCALE: ADMM's penalty on a row goes with the square of its
+            # scaling, so this is a larger rho where the support bounds and budgets
+            # bind (OSQP has one rho for all inequality rows). The matrix is
+            # refactorised every tick anyway, so the per-tick scaling costs no extra
+            # factorisation.
+            act = (np.abs(y0) > self.ACTIVE_DUAL * np.abs(y0).max()) & (lo < hi)
+            if self._act is None or not np.array_equal(act, self._act):
+                r = np.where(act, self.ACTIVE_ROW_SCALE, 1.0)
+                Ea = sc.E * r
+                self._act = act
+                self._row_scaled = (Ea, sc.fA * r[self.rows.indices], sc.c / Ea, Ea / sc.c)
+            E, fA, cE, Ec = self._row_scaled
+        else:
+            fA, cE, Ec = sc.fA, sc.cE, sc.Ec
+        solver.update_data_vec(q=q * sc.Dc, l=np.maximum(lo, -self.LOOSE) * E,
+                               u=np.minimum(hi, self.LOOSE) * E)
+        solver.update_data_mat(P_x=Px * sc.fP, P_i=None, A_x=Ax * fA, A_i=None)
+        ws = self.workspace
+        t2 = time.perf_counter()
+        if warm:
+            solver.warm_start(x0 * sc.Dinv, y0 * cE)
         else:
             # A cold start (first tick, after a failure) has no earlier iterate to refine
             # over the next ticks: solve it tighter, so that it is as exact as the warm ones.
             ws.update_settings(eps_abs=self.eps * self.COLD_EPS, eps_rel=self.eps * self.COLD_EPS)
-        t2 = time.perf_counter()
         solver.solve()
-        if cold:
+        if not warm:
             ws.update_settings(eps_abs=self.eps, eps_rel=self.eps)
         t3 = time.perf_counter()
         info = solver.info
         self.last_info = info
         x = np.asarray(solver.solution.x) * sc.D
-        y = np.asarray(solver.solution.y) * sc.Ec
+        y = np.asarray(solver.solution.y) * Ec
         z = self._project(d, x)
         status = str(info.status)
         S = _osqp.SolverStatus
@@ -693,7 +718,7 @@ class SparseDcmMpc:
             self._prev = (d.t, z, y, d.slot_step.copy())
         else:
             self._prev = None                    # cold start next time (OSQP keeps its iterate)
-        tm.update(update=t1 - t0, warm=t2 - t1, osqp_solve=t3 - t2,
+        tm.update(warm=t1 - t0, update=t2 - t1, osqp_solve=t3 - t2,
                   project=time.perf_counter() - t3)
         return z, ok, status, int(info.iter)
 

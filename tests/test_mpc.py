@@ -141,3 +141,25 @@ def test_time_limited_solves_never_leave_a_bad_command(monkeypatch):
             assert np.all(np.isfinite(v))
         limited += "time limit" in tick.mpc.last_info.status
     assert limited > 0
+
+
+def test_active_row_scaling_speeds_up_the_hard_ticks(comparison, monkeypatch):
+    """After a near-limit push (650 N backward, cop+steps+cmp) the support bounds bind over
+    many samples and ADMM crawls. Scaling the active inequality rows (a larger rho where
+    constraints bind) must cut the iteration-capped ticks and leave no fallback, on the
+    same recorded states. Iteration counts are deterministic: this is not a timing test."""
+    from drake_dcm.bench import record_states
+    s = dc.replace(comparison, push=dc.replace(comparison.push, force=[-650.0, 0.0]),
+                   mpc=dc.replace(comparison.mpc, horizon_samples=100))
+    monkeypatch.setattr(SparseDcmMpc, "ACTIVE_ROW_SCALE", 1.0)
+    times, states = record_states(s)
+    sel = (times >= 1.1) & (times < 2.1)
+    stats = {}
+    for scale in (1.0, 3.0):
+        monkeypatch.setattr(SparseDcmMpc, "ACTIVE_ROW_SCALE", scale)
+        tick = MpcTick(s)
+        outs = [tick.step(float(t), x) for t, x in zip(times[sel], states[sel])]
+        stats[scale] = (sum(o.iterations >= tick.mpc.max_iter for o in outs),
+                        sum(o.status == FALLBACK for o in outs))
+    assert stats[3.0][1] == 0, stats
+    assert stats[3.0][0] < 0.8 * stats[1.0][0], stats

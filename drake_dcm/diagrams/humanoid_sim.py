@@ -68,6 +68,10 @@ from ..tick import MpcTick
 GROUND_FRICTION = 0.8           # the scenario has no friction field: mu of the ground
 WBC_FRICTION = 0.7              # friction pyramid mu used inside the QP (margin)
 HUMANOID_MAX_COM_HEIGHT = 0.80  # CoM height used when the scenario asks for more
+# The early-capture rule of the LIPM sweep (diagrams/lipm.py), checked from this long after
+# the last touchdown: the multibody touchdown transient (impact, weight transfer) lasts
+# longer than the reduced model's, and the humanoid sweep was validated with 0.3 s.
+HUMANOID_CAPTURE_DELAY = 0.3    # s
 FALL_PELVIS_HEIGHT = 0.45       # m
 FALL_TILT_DEG = 45.0            # torso (or pelvis) tilt from vertical
 DCM_GAIN = 3.0                  # k of r_cmp = cmp_des + k (xi - xi_des)
@@ -577,8 +581,8 @@ def _simulate(diagram, parts, t_end=None, html=None, meshcat=None, early_capture
     pelvis = plant.GetBodyByName(robot.PELVIS_BODY)
     torso = plant.GetBodyByName(robot.TORSO_BODY)
     fell_at = [None]
-    from .lipm import CAPTURE_DELAY, CAPTURE_DEPTH
-    check = dict(next=(plan.touchdown[-1] if plan.n_steps else 0.0) + CAPTURE_DELAY)
+    from .lipm import CAPTURE_DEPTH
+    check = dict(next=(plan.touchdown[-1] if plan.n_steps else 0.0) + HUMANOID_CAPTURE_DELAY)
     parts["captured_at"] = None
     period = s_run.mpc.period
 
