@@ -24,7 +24,12 @@ G = 9.81
 
 def smoothstep5(s):
     """Quintic 0 -> 1 with zero first and second derivatives at both ends, and its derivatives."""
-    s = np.clip(s, 0.0, 1.0)
+    if isinstance(s, float):
+        # the controller asks for single times a few thousand times a second: plain
+        # float arithmetic (the same operations, so bit-identical to the array path)
+        s = min(max(s, 0.0), 1.0)
+    else:
+        s = np.clip(s, 0.0, 1.0)
     return (10 * s**3 - 15 * s**4 + 6 * s**5,
             30 * s**2 - 60 * s**3 + 30 * s**4,
             60 * s - 180 * s**2 + 120 * s**3)
@@ -78,6 +83,8 @@ class HeightPlan:
         return w * w - (self.g + self.zdd(t)) / (self.z(t) - self.ground)
 
     def _s(self, t):
+        if isinstance(t, (float, int)):
+            return (float(t) - self.t0) / (self.t1 - self.t0)
         return (np.asarray(t, dtype=float) - self.t0) / (self.t1 - self.t0)
 
     def z(self, t):
