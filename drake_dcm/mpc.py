@@ -270,7 +270,6 @@ class FixedRows:
         self._v = np.concatenate(v0)[perm]
         self.pos = {name: np.stack([inv[self.var[(ax, name)]] for ax in range(2)])
                     for name in ("Mn", "Mp", "lo", "hi", "slot", "reach15", "hull_n", "hull_w")}
-        self._ar_m = np.arange(m)
         self._neg_eye = np.vstack([-np.eye(m), np.zeros((1, m))])
         self._ar_k = np.arange(1, N + 1)
         self._lo = np.zeros(r); self._hi = np.zeros(r)
@@ -656,7 +655,8 @@ class SparseDcmMpc:
         # The per-tick calls go to osqp's extension object directly: the Python
         # wrapper's argument clipping (ours are finite already), result namespaces and
         # derivative cache were measured at ~50 us a tick (4 % of it).
-        if self.workspace is None:
+        fresh = self.workspace is None
+        if fresh:
             self._setup(Px, q, Ax, lo, hi)
         sc = self.scaling
         solver = self.workspace._solver
@@ -681,9 +681,10 @@ class SparseDcmMpc:
             E, fA, cE, Ec = self._row_scaled
         else:
             fA, cE, Ec = sc.fA, sc.cE, sc.Ec
-        solver.update_data_vec(q=q * sc.Dc, l=np.maximum(lo, -self.LOOSE) * E,
-                               u=np.minimum(hi, self.LOOSE) * E)
-        solver.update_data_mat(P_x=Px * sc.fP, P_i=None, A_x=Ax * fA, A_i=None)
+        if not fresh:            # (the set-up has this tick's data, unscaled rows)
+            solver.update_data_vec(q=q * sc.Dc, l=np.maximum(lo, -self.LOOSE) * E,
+                                   u=np.minimum(hi, self.LOOSE) * E)
+            solver.update_data_mat(P_x=Px * sc.fP, P_i=None, A_x=Ax * fA, A_i=None)
         ws = self.workspace
         t2 = time.perf_counter()
         if warm:
