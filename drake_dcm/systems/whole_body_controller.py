@@ -141,7 +141,9 @@ class WbcParams:
     joint_limit_horizon: float = 0.05  # s, swing-leg joint limits as acceleration bounds
                                        # (0: off)
     swing_knee_min: float = 0.0        # rad, lower bound of the swing knee while its foot
-                                       # target rises (0: off; see the module docstring)
+                                       # target rises (0: off; a row of the joint limits,
+                                       # so it needs joint_limit_horizon > 0; see the
+                                       # module docstring)
     swing_knee_horizon: float = 0.1    # s, the time that bound gives the knee to reach it
     # fallback
     fallback_damping: float = 5.0      # joint damping of the fallback [N m s/rad]
@@ -521,17 +523,16 @@ class WholeBodyController(LeafSystem):
             qj, vj = q[self._lim_q], v[self._lim_v]
             l[self._r_lim] = 2.0 * (self._q_lo - qj - T * vj) / (T * T)
             u[self._r_lim] = 2.0 * (self._q_hi - qj - T * vj) / (T * T)
-            Tk = P.swing_knee_horizon
-            for i in range(N_FEET):
-                if P.swing_knee_min > 0.0 and not stance[i] and swing_target[6 * i + 5] > 0.0:
-                    j = self._knee[i]
-                    lo = 2.0 * (max(self._q_lo[j], P.swing_knee_min) - qj[j] - Tk * vj[j]) / (Tk * Tk)
-                    r = self._r_lim.start + j
-                    l[r] = min(max(l[r], lo), u[r])
         for i in range(N_FEET):
             if stance[i] or not T > 0.0:   # (the OSQP problems hold the swing leg's rows only)
                 rl = slice(self._r_lim.start + 6 * i, self._r_lim.start + 6 * i + 6)
                 l[rl], u[rl] = -np.inf, np.inf
+            elif P.swing_knee_min > 0.0 and swing_target[6 * i + 5] > 0.0:
+                # the foot is to rise: the knee's lower limit is the bend
+                j, Tk = self._knee[i], P.swing_knee_horizon
+                lo = 2.0 * (max(self._q_lo[j], P.swing_knee_min) - qj[j] - Tk * vj[j]) / (Tk * Tk)
+                r = self._r_lim.start + j
+                l[r] = min(max(l[r], lo), u[r])
 
         if self._osqp is not None:
             sol = self._solve_osqp(Q, lin, A, l, u, (bool(stance[0]), bool(stance[1])))
