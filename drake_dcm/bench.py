@@ -9,8 +9,10 @@
        (:func:`drake_dcm.mpc_problem._build_reference`) + the condensed QP of
        :mod:`drake_dcm.mpc_condensed`, a new MathematicalProgram solved with Drake's
        OsqpSolver, on the SAME TickData the fast tick built;
-   checks that the decisions agree (planned CoP and Hdot over the horizon, the
-   footstep slots) and prints median / p95 / p99 / max microseconds per tick:
+   checks that the decisions agree to TOLERANCE (the commanded CoP and Hdot, the
+   footstep slots), reports the same for the whole planned CoP and Hdot (the plan's
+   far end, re-planned every tick, is the least determined part of the QP: it is where
+   the solutions differ most), and prints median / p95 / p99 / max microseconds per tick:
    wall time (perf_counter) and the calling thread's CPU time (thread_time, which a
    loaded machine inflates much less; not process_time, which also counts helper
    threads that the naive reference's solver leaves spinning), and the median of each phase of the fast
@@ -108,12 +110,12 @@ def replay(s, times, states, naive: bool = True):
     seen = {}
     build = b.build
 
-    def spy(t, psi0, footholds, estimate=None):
+    def spy(t, psi0, footholds, estimate=None, tp=None):
         if naive:
             seen["args"] = (t, np.array(psi0), np.array(footholds),
                             None if estimate is None else np.array(estimate))
         t0 = time.perf_counter()
-        out = build(t, psi0, footholds, estimate)
+        out = build(t, psi0, footholds, estimate, tp)
         seen["build"] = time.perf_counter() - t0
         return out
     b.build = spy
@@ -143,8 +145,8 @@ def replay(s, times, states, naive: bool = True):
     if not naive:
         return res
     ref_solver = CondensedDcmMpc(b.N, b.m, b.Tk, s.mpc.weights, b.mg)
-    dev = dict(cop=0.0, hdot=0.0, hdot_cmd_Nm=0.0, footsteps=0.0)
-    over = 0
+    dev = dict(cop=0.0, hdot=0.0, footsteps=0.0, plan_cop=0.0, plan_hdot=0.0, hdot_cmd_Nm=0.0)
+    over = over_plan = 0
     for args, ok, cop, hd, slots in record:
         t0 = time.perf_counter()
         d = _build_reference(b, *args)
@@ -152,21 +154,24 @@ def replay(s, times, states, naive: bool = True):
         t_naive.append(time.perf_counter() - t0)
         if not ok or not ref.ok:
             continue
-        e_cop = float(np.abs(cop - ref.psi[:, :, COP]).max())
-        e_hd = float(np.abs(hd - ref.psi[:, :, HD]).max())
-        e_cmd = float(np.abs(hd[:, 1] - ref.psi[:, 1, HD]).max()) * b.mg
+        # The decisions: what the tick commands (the CoP and Hdot/mg planned at t + dt;
+        # the tick outputs their averages with the given values at t) and the footsteps.
+        e = dict(cop=np.abs(cop[:, 1] - ref.psi[:, 1, COP]).max(),
+                 hdot=np.abs(hd[:, 1] - ref.psi[:, 1, HD]).max(),
+                 plan_cop=np.abs(cop - ref.psi[:, :, COP]).max(),
+                 plan_hdot=np.abs(hd - ref.psi[:, :, HD]).max())
         used = d.slot_step >= 0
-        e_p = float(np.abs(slots[used] - ref.slots[used]).max()) if used.any() else 0.0
-        dev["cop"] = max(dev["cop"], e_cop)
-        dev["hdot"] = max(dev["hdot"], e_hd)
-        dev["hdot_cmd_Nm"] = max(dev["hdot_cmd_Nm"], e_cmd)
-        dev["footsteps"] = max(dev["footsteps"], e_p)
-        if max(e_cop, e_hd, e_p) > TOLERANCE:
-            over += 1
+        e["footsteps"] = np.abs(slots[used] - ref.slots[used]).max() if used.any() else 0.0
+        e["hdot_cmd_Nm"] = e["hdot"] * b.mg
+        for k, v in e.items():
+            dev[k] = max(dev[k], float(v))
+        over += max(e["cop"], e["hdot"], e["footsteps"]) > TOLERANCE
+        over_plan += max(e["plan_cop"], e["plan_hdot"]) > TOLERANCE
     res["naive_us"] = _stats(np.array(t_naive) * 1e6)
     res["speedup_median"] = res["naive_us"]["median"] / res["fast_us"]["median"]
     res["max_deviation"] = dev
-    res["ticks_over_tolerance"] = over
+    res["ticks_over_tolerance"] = int(over)
+    res["ticks_plan_over_tolerance"] = int(over_plan)
     return res
 
 
@@ -200,7 +205,8 @@ def cmd_bench(args):
     hdr = (f"{'m':>2} {'N':>4} {'horizon':>7} | {'fast us: median':>15} {'p95':>7} {'p99':>7} "
            f"{'max':>7} {'iters':>5} | {'cpu us: median':>14} {'p99':>6} | "
            f"{'naive us: median':>16} {'p99':>8} | {'ratio':>6} | "
-           f"{'max dev cop':>11} {'hdot/mg':>8} {'steps':>8} {'>tol':>4} {'fallb':>5}")
+           f"{'max dev: cop':>12} {'hdot/mg':>8} {'steps':>8} {'>tol':>4} | "
+           f"{'plan cop':>8} {'hdot/mg':>8} {'>tol':>4} | {'fallb':>5}")
     print(hdr)
     print("-" * len(hdr))
     rows = []
@@ -214,8 +220,11 @@ def cmd_bench(args):
                   f"{f['p99']:>7.0f} {f['max']:>7.0f} {r['fast_iterations_median']:>5.0f} | "
                   f"{r['fast_cpu_us']['median']:>14.0f} {r['fast_cpu_us']['p99']:>6.0f} | "
                   f"{n['median']:>16.0f} {n['p99']:>8.0f} | {r['speedup_median']:>5.1f}x | "
-                  f"{dv['cop']:>11.1e} {dv['hdot']:>8.1e} {dv['footsteps']:>8.1e} "
-                  f"{r['ticks_over_tolerance']:>4d} {r['fallbacks']:>5d}", flush=True)
+                  f"{dv['cop']:>12.1e} {dv['hdot']:>8.1e} {dv['footsteps']:>8.1e} "
+                  f"{r['ticks_over_tolerance']:>4d} | {dv['plan_cop']:>8.1e} {dv['plan_hdot']:>8.1e} "
+                  f"{r['ticks_plan_over_tolerance']:>4d} | {r['fallbacks']:>5d}", flush=True)
+    print("max dev: the commanded CoP (m) and Hdot/mg (m) and the footsteps (m) against the "
+          f"naive reference, ticks beyond {TOLERANCE:g}; plan: the same over the whole horizon")
     print("fast tick phases, median us (wall):")
     for r in rows:
         ph = r["phases_median_us"]

@@ -64,6 +64,7 @@ Both describe the same QP (``program_matrices`` reads the program back).
 from __future__ import annotations
 
 import dataclasses as dc
+import math
 import time
 
 import numpy as np
@@ -87,9 +88,18 @@ class MpcSolution:
     iterations: int
     times: np.ndarray          # (N+1,)
     psi: np.ndarray            # (2, N+1, 5), psi[:, 0] = initial state; hd and H scaled by m g
-    u: np.ndarray              # (2, N, 2)
     slots: np.ndarray          # (m, 2) footstep slot positions
     slot_step: np.ndarray      # (m,) footstep index of each slot
+
+    @property
+    def u(self) -> np.ndarray:
+        """(2, N, 2) inputs of eq. (8), cop_dot and Hddot: the cop and hd rows of the
+        exact discretisation integrate them, so they are the states' differences / T_k."""
+        u = np.empty((2, self.times.size - 1, NU))
+        Tk = np.diff(self.times)[None, :]
+        u[:, :, COPD] = np.diff(self.psi[:, :, COP], axis=1) / Tk
+        u[:, :, HDD] = np.diff(self.psi[:, :, HD], axis=1) / Tk
+        return u
 
 
 class Layout:
@@ -122,13 +132,12 @@ def extract(d: TickData, lay: Layout, z: np.ndarray):
     zz = z.reshape(2, lay.per_axis)
     psi = np.zeros((2, N + 1, NX))
     psi[:, 0] = d.psi0
-    psi[:, 1:, lay.comps] = zz[:, :nx * N].reshape(2, N, nx)
-    u = np.empty((2, N, NU))
-    Tk = d.Tk[None, :]
-    u[:, :, COPD] = np.diff(psi[:, :, COP], axis=1) / Tk
-    u[:, :, HDD] = np.diff(psi[:, :, HD], axis=1) / Tk
+    if lay.nx == NX:         # all components, in order (Layout keeps the order of NX)
+        psi[:, 1:] = zz[:, :nx * N].reshape(2, N, nx)
+    else:
+        psi[:, 1:, lay.comps] = zz[:, :nx * N].reshape(2, N, nx)
     slots = zz[:, nx * N:].T.copy()
-    return psi, u, slots
+    return psi, slots
 
 
 def _structural_masks():
@@ -275,6 +284,7 @@ class FixedRows:
         self._lo = np.zeros(r); self._hi = np.zeros(r)
         self._dyn_key = None
         self._const_key = None
+        self._keys = {}
         # Row indices of the per-axis blocks stacked over the axes, (2, n) each.
         empty = np.zeros((2, 0), dtype=int)
         self.stack = {name: np.stack([self.blocks[(ax, name)] for ax in range(2)])
@@ -285,6 +295,13 @@ class FixedRows:
     def matrix(self, Ax: np.ndarray) -> sp.csc_matrix:
         return sp.csc_matrix((Ax, self.indices, self.indptr), shape=(self.n_rows, self.lay.n))
 
+    def _changed(self, name: str, key) -> bool:
+        """Whether the inputs of the block ``name`` differ from the last tick's."""
+        if self._keys.get(name) == key:
+            return False
+        self._keys[name] = key
+        return True
+
     def values(self, d: TickData):
         """(Ax in CSC data order, lo, hi). Entries and bounds that cannot change between
         ticks of one problem (structural coefficients, the zero rows of the dynamics,
@@ -294,7 +311,7 @@ class FixedRows:
         key = (id(d.Ad), id(d.Bd))
         if self._dyn_key != key:
             Mn, Mp = dynamics_rows(d.Ad, d.Bd, d.Tk)
-            self._Mp0 = Mp[0, self._rows_dyn]
+            self._nMp0T = -Mp[0, self._rows_dyn].T      # (negating either factor is exact)
             v[pos["Mn"]] = Mn[:, self._ni, self._nj].ravel()[None, :]
             v[pos["Mp"]] = Mp[1:, self._pi, self._pj].ravel()[None, :]
             self._dyn_key = key
@@ -311,30 +328,35 @@ class FixedRows:
             lo[S["h"]] = -d.h_max; hi[S["h"]] = d.h_max
             self._const_key = const
         # initial-state rows: Mn_0 psi_1 = -Mp_0 psi_0
-        lo[self._dyn0] = hi[self._dyn0] = -(d.psi0 @ self._Mp0.T)
+        lo[self._dyn0] = hi[self._dyn0] = d.psi0 @ self._nMp0T
+        # The indicator coefficients below change only when a sample crosses a phase
+        # boundary or a footstep lands (every few ticks): they are written only then.
         # support: -indicator of the slot on each sample's lo / hi row, (2, N, m); a row
         # of _neg_eye per sample (its last row, index -1 = no slot, is zero)
-        v[pos["lo"]] = self._neg_eye[d.lo_slot.T].reshape(2, -1)
-        v[pos["hi"]] = self._neg_eye[d.hi_slot.T].reshape(2, -1)
+        if self._changed("support", d.lo_slot.tobytes() + d.hi_slot.tobytes()):
+            v[pos["lo"]] = self._neg_eye[d.lo_slot.T].reshape(2, -1)
+            v[pos["hi"]] = self._neg_eye[d.hi_slot.T].reshape(2, -1)
         lo[S["lo"]] = d.lo.T
         hi[S["hi"]] = d.hi.T
         # slots: fixed value, unused (0), or reach from the foot stepped from; (2, m)
-        free = used[None, :] & np.isnan(d.slot_fixed.T)
+        free = d.slot_free
         prev = np.where(free, d.reach_prev_slot[None, :], -1)
-        v[pos["slot"]] = (self._off[None] == prev[:, :, None]).reshape(2, -1) * -1.0
+        if self._changed("slot", prev.tobytes()):
+            v[pos["slot"]] = (self._off[None] == prev[:, :, None]).reshape(2, -1) * -1.0
         off = np.where(d.reach_prev_slot[None, :] >= 0, 0.0, d.reach_prev.T)
         fixed = np.where(used[None, :], d.slot_fixed.T, 0.0)
         lo[S["slot"]] = np.where(free, d.reach_lo.T + off, fixed)
         hi[S["slot"]] = np.where(free, d.reach_hi.T + off, fixed)
         # eq. (15) on the row of the touchdown sample
         tk = np.where(free & (d.touchdown_k[None, :] > 0), d.touchdown_k[None, :], -1)
-        ind = self._ar_k[None, :, None] == tk[:, None, :]              # (2, N, m)
-        v[pos["reach15"]] = ind.reshape(2, -1)
-        act = np.zeros((2, self.lay.N), dtype=bool)
-        ax, j = np.nonzero(tk > 0)
-        act[ax, tk[ax, j] - 1] = True
-        lo[S["reach15"]] = np.where(act, -d.com_distance, -INF)
-        hi[S["reach15"]] = np.where(act, d.com_distance, INF)
+        if self._changed("reach15", (tk.tobytes(), d.com_distance)):
+            ind = self._ar_k[None, :, None] == tk[:, None, :]              # (2, N, m)
+            v[pos["reach15"]] = ind.reshape(2, -1)
+            act = np.zeros((2, self.lay.N), dtype=bool)
+            ax, j = np.nonzero(tk > 0)
+            act[ax, tk[ax, j] - 1] = True
+            lo[S["reach15"]] = np.where(act, -d.com_distance, -INF)
+            hi[S["reach15"]] = np.where(act, d.com_distance, INF)
         v[pos["hull_n"]] = d.hull_n.T
         v[pos["hull_w"]] = -d.hull_w.transpose(2, 0, 1).reshape(2, -1)
         hb = self.blocks["hull"]
@@ -412,6 +434,8 @@ class FixedCost:
         self.pos = {name: np.stack([inv[self.var[(ax, name)]] for ax in range(2)])
                     for name in ("cp", "xp", "pp")}
         self._pp_diag = np.where(iu == ju, self.REG + 2.0 * self.w_step, 0.0)
+        self._m2wc, self._m2wx = -2.0 * self.w_cop[:, None], -2.0 * self.w_xi[:, None]
+        self._m2wr = (-2.0 * self.wr_cop[0], -2.0 * self.wr_hd[0])
         self._q = np.zeros(lay.n)
         self._cop1 = np.array([lay.S(ax, 1, COP) for ax in range(2)])
         self._hd1 = np.array([lay.S(ax, 1, HD) for ax in range(2)] if lay.cmp else [], dtype=int)
@@ -428,8 +452,8 @@ class FixedCost:
         Rw, Xw = d.Rw[1:], d.Xw                             # (N, m)
         wc, wx = self.w_cop, self.w_xi
         v, pos = self._v, self.pos
-        v[pos["cp"]] = (-2.0 * wc[:, None] * Rw).ravel()[None, :]
-        v[pos["xp"]] = (-2.0 * wx[:, None] * Xw).ravel()[None, :]
+        v[pos["cp"]] = (self._m2wc * Rw).ravel()[None, :]
+        v[pos["xp"]] = (self._m2wx * Xw).ravel()[None, :]
         pp = 2.0 * ((Rw.T * wc) @ Rw + (Xw.T * wx) @ Xw)
         v[pos["pp"]] = (pp[self._iu, self._ju] + self._pp_diag)[None, :]
         q = self._q
@@ -438,9 +462,9 @@ class FixedCost:
         q[self._cop] = -2.0 * rc
         q[self._xi] = -2.0 * rx
         q[self._p] = 2.0 * (rc @ Rw + rx @ Xw) - 2.0 * self.w_step * d.slot_nominal.T
-        q[self._cop1] += -2.0 * self.wr_cop[0] * d.psi0[:, COP]
+        q[self._cop1] += self._m2wr[0] * d.psi0[:, COP]
         if self.lay.cmp:
-            q[self._hd1] = -2.0 * self.wr_hd[0] * d.psi0[:, HD]
+            q[self._hd1] = self._m2wr[1] * d.psi0[:, HD]
         return v.copy(), q.copy()
 
 
@@ -506,7 +530,25 @@ class SparseDcmMpc:
     # whenever a row changes type (loose <-> inequality <-> equality), which rows like the
     # DSP hull edges and eq. (15) would do every few ticks; finite bounds keep the types.
     LOOSE = 1e5
-    CHECK_TERMINATION = 5
+    # The ADMM schedule of a tick: phases (iterations, termination-check interval,
+    # relaxation alpha), each continuing from the last one's iterate; None: up to
+    # max_iter. Measured on bench's sequence:
+    #   - from the shifted warm start a tick meets eps in fewer iterations
+    #     under-relaxed than with OSQP's default alpha 1.6 (N = 100, median with a
+    #     check every iteration: 13 with 1.6, 10 with 1.5, 9 with 1.4, 6 with 1.2);
+    #   - it stops less accurately, in the plan's far end: the largest deviation of the
+    #     planned CoP from a 1e-9 solution, N = 100 / 200, was 5.9e-5 / 8.8e-5 with 1.6
+    #     and 8.4e-5 / 3.4e-4 with 1.4, the latter 2.3 s ahead, where each tick re-plans;
+    #     the commanded CoP stayed within 2e-6 and the first 0.5 s within 7e-5
+    #     (with 1.2, 2.2e-4 at N = 100);
+    #   - a termination check costs about as much as an iteration, and with 1.4 88 % of
+    #     the ticks converge within 9 iterations, none within 4: one check at 9, then
+    #     every 3 to 15;
+    #   - the near-limit ticks that run on to 100 and more iterations do better with
+    #     the default alpha and sparser checks: on three recorded near-limit pushes,
+    #     28, 39 and 26 ticks at the iteration cap, against 35, 44 and 39 with one
+    #     phase of alpha 1.6 and a check every 5 (the schedule before).
+    SCHEDULE = ((9, 9, 1.4), (6, 3, 1.4), (None, 10, 1.6))
     # Wall-clock limit of one OSQP solve (s; 0 = none, given to OSQP as its default 1e10).
     # Off in simulation, where it would make the results depend on the machine's load;
     # ``drake-dcm controller`` sets it (``--mpc-time-limit``) so that a hard tick cannot
@@ -615,13 +657,13 @@ class SparseDcmMpc:
         else:
             z, ok, status, iters = self._solve_osqp(d, Px, q, Ax, lo, hi)
         t2 = time.perf_counter()
-        psi, u, slots = extract(d, self.lay, z)
+        psi, slots = extract(d, self.lay, z)
         if not self.free_slots:
             slots = np.where((given.slot_step >= 0)[:, None], given.slot_fixed, 0.0)
         t3 = time.perf_counter()
         self.timing["extract"] = t3 - t2
         return MpcSolution(ok=ok, status=status, solve_time=t3 - t0,
-                           iterations=iters, times=d.times, psi=psi, u=u, slots=slots,
+                           iterations=iters, times=d.times, psi=psi, slots=slots,
                            slot_step=given.slot_step)
 
     OSQP_SETTINGS = {}     # extra OSQP settings (tuning experiments)
@@ -630,10 +672,11 @@ class SparseDcmMpc:
         # A fixed rho-adaptation interval: OSQP's default (0) derives it from the measured
         # setup time, which would make the iterates, and a sweep's verdicts at the edge,
         # depend on the machine's load.
-        out = dict(eps_abs=self.eps, eps_rel=self.eps, max_iter=self.max_iter, polishing=False,
+        out = dict(eps_abs=self.eps, eps_rel=self.eps, max_iter=self._phase(0)[0], polishing=False,
                    verbose=False, warm_starting=True, adaptive_rho=True,
                    adaptive_rho_interval=25, time_limit=float(self.TIME_LIMIT or 1e10),
-                   check_termination=self.CHECK_TERMINATION, scaling=self.OSQP_SCALING)
+                   check_termination=self._phase(0)[1], scaling=self.OSQP_SCALING,
+                   alpha=self._phase(0)[2])
         out.update(self.OSQP_SETTINGS)
         return out
 
@@ -672,7 +715,8 @@ class SparseDcmMpc:
             # bind (OSQP has one rho for all inequality rows). The matrix is
             # refactorised every tick anyway, so the per-tick scaling costs no extra
             # factorisation.
-            act = (np.abs(y0) > self.ACTIVE_DUAL * np.abs(y0).max()) & (lo < hi)
+            ay = np.abs(y0)
+            act = (ay > self.ACTIVE_DUAL * ay.max()) & (lo < hi)
             if self._act is None or not np.array_equal(act, self._act):
                 r = np.where(act, self.ACTIVE_ROW_SCALE, 1.0)
                 Ea = sc.E * r
@@ -693,7 +737,7 @@ class SparseDcmMpc:
             # A cold start (first tick, after a failure) has no earlier iterate to refine
             # over the next ticks: solve it tighter, so that it is as exact as the warm ones.
             ws.update_settings(eps_abs=self.eps * self.COLD_EPS, eps_rel=self.eps * self.COLD_EPS)
-        solver.solve()
+        iters = self._run(ws, t1)
         if not warm:
             ws.update_settings(eps_abs=self.eps, eps_rel=self.eps)
         t3 = time.perf_counter()
@@ -714,14 +758,47 @@ class SparseDcmMpc:
             good = prim <= self.ACCEPT_PRIM and dual <= self.ACCEPT_DUAL
             if good:
                 status += " (accepted)"
-        ok = bool(good) and bool(np.all(np.isfinite(z)))
+        # All finite, and none absurdly large, in one reduction (NaN and inf propagate).
+        ok = bool(good) and math.isfinite(z @ z)
         if ok:
-            self._prev = (d.t, z, y, d.slot_step.copy())
+            self._prev = (d.t, z, y, d.slot_step)    # (the builder's array, never written)
         else:
             self._prev = None                    # cold start next time (OSQP keeps its iterate)
         tm.update(warm=t1 - t0, update=t2 - t1, osqp_solve=t3 - t2,
                   project=time.perf_counter() - t3)
-        return z, ok, status, int(info.iter)
+        return z, ok, status, iters
+
+    def _phase(self, i: int, done: int = 0):
+        """(max_iter, check_termination, alpha) of SCHEDULE's phase i, ``done``
+        iterations into the tick."""
+        n, check, alpha = self.SCHEDULE[i]
+        rest = self.max_iter - done
+        return (rest if n is None else min(n, rest)), check, alpha
+
+    def _run(self, ws, t_start: float) -> int:
+        """OSQP's solve along SCHEDULE; the total iteration count. ``t_start``: when the
+        tick's OSQP work began (TIME_LIMIT covers all the phases)."""
+        solver, st = ws._solver, ws.settings
+        S = _osqp.SolverStatus
+        solver.solve()
+        iters = int(solver.info.iter)
+        for i in range(1, len(self.SCHEDULE)):
+            limit = self.TIME_LIMIT - (time.perf_counter() - t_start) if self.TIME_LIMIT else 1e10
+            if (iters >= self.max_iter or limit <= 0 or solver.info.status_val not in
+                    (S.OSQP_MAX_ITER_REACHED, S.OSQP_SOLVED_INACCURATE)):
+                break
+            # OSQP starts every solve from its last iterate (warm_starting), so this
+            # continues the same ADMM run.
+            st.max_iter, st.check_termination, st.alpha = self._phase(i, iters)
+            st.time_limit = limit
+            solver.update_settings(st)
+            solver.solve()
+            iters += int(solver.info.iter)
+        if iters > self.SCHEDULE[0][0]:         # back to the first phase for the next tick
+            st.max_iter, st.check_termination, st.alpha = self._phase(0)
+            st.time_limit = float(self.TIME_LIMIT or 1e10)
+            solver.update_settings(st)
+        return iters
 
     def _residuals(self, z, y, Px, q, Ax, lo, hi):
         """Unscaled primal (max constraint violation) and dual (max |Pz + q + A'y|) residuals."""
@@ -739,11 +816,11 @@ class SparseDcmMpc:
         those states."""
         lay, N, nx = self.lay, self.lay.N, self.lay.nx
         zz = z.reshape(2, lay.per_axis)
-        used = d.slot_step >= 0
-        fixed = ~(used[None, :] & np.isnan(d.slot_fixed.T))          # (2, m)
-        val = np.where(used[None, :], d.slot_fixed.T, 0.0)
-        p = zz[:, nx * N:]
-        p[fixed] = val[fixed]
+        fixed = ~d.slot_free                                         # (2, m)
+        if fixed.any():
+            val = np.where((d.slot_step >= 0)[None, :], d.slot_fixed.T, 0.0)
+            p = zz[:, nx * N:]
+            p[fixed] = val[fixed]
         if d.hd_max == 0.0 and lay.cmp:
             for c in lay.col[[HD, H]]:
                 zz[:, c:nx * N:nx] = 0.0
@@ -755,7 +832,7 @@ class SparseDcmMpc:
         each new sample k is the linear interpolation of the old solution at
         t_k + dt (the last sample is held); slots and non-sample rows are kept.
         A map (a, b, f) gives new = old[a] + f (old[b] - old[a])."""
-        key = round(dt, 12)
+        key = round(dt * 1e12)          # (round without digits: an int, 20 times faster)
         w = self._shift_cache.get(key)
         if w is None:
             lay, R, N = self.lay, self.rows, self.lay.N
@@ -797,7 +874,7 @@ class SparseDcmMpc:
         else:
             x, y = x.copy(), y.copy()
         xx = x.reshape(2, lay.per_axis)
-        if not np.array_equal(slot_prev, d.slot_step):
+        if slot_prev is not d.slot_step and not np.array_equal(slot_prev, d.slot_step):
             # A footstep landed: slot i now holds the step old slot i+1 held.
             src = np.full(m, -1)
             for i, j in enumerate(d.slot_step):
@@ -807,8 +884,7 @@ class SparseDcmMpc:
             has = src >= 0
             srcc = np.maximum(src, 0)
             p = xx[:, lay.nx * N:]
-            free = np.isnan(d.slot_fixed.T) & (d.slot_step >= 0)[None, :]
-            fill = np.where(free, d.slot_nominal.T,
+            fill = np.where(d.slot_free, d.slot_nominal.T,
                             np.where((d.slot_step >= 0)[None, :], d.slot_fixed.T, 0.0))
             p[:] = np.where(has[None, :], p[:, srcc], fill)
             rw = R.stack["slot"]

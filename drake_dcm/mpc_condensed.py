@@ -182,7 +182,6 @@ class CondensedDcmMpc:
                                      d.hull_hi[rowsel] - off, np.concatenate(zs))
         result = self.solver.Solve(prog, None, self.options)
         psi = np.zeros((2, N + 1, NX))
-        u = np.zeros((2, N, NU))
         slots = np.zeros((m, 2))
         finite = True
         for ax in range(2):
@@ -190,10 +189,9 @@ class CondensedDcmMpc:
             finite &= bool(np.all(np.isfinite(g)))
             c, M, cu, Mu = preds[ax]
             psi[ax] = c + M @ g[:nU]
-            u[ax] = cu + Mu @ g[:nU]
             slots[:, ax] = g[nU: nU + m]
         ok = bool(result.is_success()) and finite
         return MpcSolution(ok=ok, status=str(result.get_solution_result()).split(".")[-1],
                            solve_time=time.perf_counter() - t0,
                            iterations=int(result.get_solver_details().iter),
-                           times=d.times, psi=psi, u=u, slots=slots, slot_step=d.slot_step)
+                           times=d.times, psi=psi, slots=slots, slot_step=d.slot_step)

@@ -74,6 +74,11 @@ class TickData:
     hull_w: np.ndarray | None = None    # (K, m, 2) slot coefficients
     hull_lo: np.ndarray | None = None   # (K,)
     hull_hi: np.ndarray | None = None
+    # (2, m) per axis: whether the slot is a decision variable (used, and not fixed)
+    slot_free: np.ndarray = dc.field(init=False, repr=False)
+
+    def __post_init__(self):
+        self.slot_free = (self.slot_step >= 0)[None, :] & np.isnan(self.slot_fixed.T)
 
     @property
     def N(self):
@@ -111,20 +116,25 @@ def hull_rows(sup, est, footholds, slot_of, half, m, groups=None):
     lo = np.full(N, -np.inf)
     hi = np.full(N, np.inf)
     hx, hy = float(half[0]), float(half[1])
-    for a, b, f0, f1 in (dsp_groups(sup) if groups is None else groups):
-        dx, dy = float(est[f1, 0] - est[f0, 0]), float(est[f1, 1] - est[f0, 1])
+    groups = dsp_groups(sup) if groups is None else groups
+    if not groups:
+        return n, w, lo, hi
+    # Plain floats: a handful of numbers per double support (numpy scalars cost more).
+    E, F, slot = est.tolist(), footholds.tolist(), np.asarray(slot_of).tolist()
+    for a, b, f0, f1 in groups:
+        dx, dy = E[f1][0] - E[f0][0], E[f1][1] - E[f0][1]
         norm = math.hypot(dx, dy)
         if not norm > 1e-6:
             continue
         nx, ny = -dy / norm, dx / norm
-        n[a:b] = nx, ny
+        n[a:b, 0], n[a:b, 1] = nx, ny
         c = 0.0
         for f in (f0, f1):
-            sf = slot_of[f]
-            if sf >= 0:
-                w[a:b, sf] += 0.5 * nx, 0.5 * ny
+            sf = slot[f]
+            if sf >= 0:     # (the two feet of a double support are different slots)
+                w[a:b, sf, 0], w[a:b, sf, 1] = 0.5 * nx, 0.5 * ny
             else:
-                c += 0.5 * (nx * footholds[f, 0] + ny * footholds[f, 1])
+                c += 0.5 * (nx * F[f][0] + ny * F[f][1])
         sw = abs(nx) * hx + abs(ny) * hy
         lo[a:b] = c - sw
         hi[a:b] = c + sw
@@ -200,7 +210,9 @@ class ProblemBuilder:
         self._time_last = (None, None)
         if not self.height.constant:
             self.TIME_MEMO = 1024
-        self._half = np.asarray(plan.foot_half, dtype=float)[None, :]
+        half = np.asarray(plan.foot_half, dtype=float)[None, :]
+        self._pm_half = np.stack((-half, half))          # (2, 1, 2): lower, upper edge
+        self._pm_one = np.array([1.0, -1.0])[:, None, None]
         self._ax2 = np.arange(2)[None, :]
         r = self.s.robot
         self._hd_max = (r.hdot_max / self.mg) if self.cmp_on else 0.0
@@ -328,14 +340,15 @@ class ProblemBuilder:
             self.time_part(k * period)
 
     def build(self, t: float, psi0: np.ndarray, footholds: np.ndarray,
-              estimate: np.ndarray | None = None) -> TickData:
+              estimate: np.ndarray | None = None, tp: dict | None = None) -> TickData:
         """``footholds`` (n, 2): current positions (landed ones are final); ``estimate``
-        the latest solution's positions, used to order the feet in DSP bounds.
+        the latest solution's positions, used to order the feet in DSP bounds; ``tp``
+        this tick's :meth:`time_part`, where the caller has it already.
 
         Vectorised over the samples; equal (to round-off) to :func:`_build_reference`."""
         m = self.m
         footholds = np.asarray(footholds, dtype=float)
-        tp = self.time_part(t)
+        tp = tp or self.time_part(t)
         T = tp["T"]
         used, slot_of = T["used"], T["slot_of"]
         slot_fixed = np.zeros((m, 2))
@@ -348,15 +361,16 @@ class ProblemBuilder:
         else:
             xr0 = self._dcm_reference(tp["Ad"], tp["Bd"], self.Tk, r0)
         # Support bounds per axis at samples 1..N (the lower / upper foot of the support).
+        # Stacked [lower, upper] (2, N, 2): the foot whose edge bounds each sample per axis.
         sup = tp["sup"]                                  # (N, 2) foothold indices
-        half = self._half
-        e0, e1 = est[sup[:, 0]], est[sup[:, 1]]          # (N, 2) per axis
+        e = est[sup.T]                                   # (2, N, 2): est of foot a, of foot b
         a, b = sup[:, :1], sup[:, 1:]
-        f_lo = np.where(e0 <= e1, a, b)
-        f_hi = np.where(e0 >= e1, a, b)
-        lo_slot, hi_slot = slot_of[f_lo], slot_of[f_hi]
-        lo = np.where(lo_slot >= 0, -half, footholds[f_lo, self._ax2] - half)
-        hi = np.where(hi_slot >= 0, half, footholds[f_hi, self._ax2] + half)
+        # foot a where e_a <= e_b (lower) / e_a >= e_b (upper); with gradual underflow
+        # e_a - e_b <= 0 exactly when e_a <= e_b
+        f = np.where(self._pm_one * (e[0] - e[1]) <= 0.0, a, b)
+        sl = slot_of[f]
+        bound = np.where(sl >= 0, self._pm_half, footholds[f, self._ax2] + self._pm_half)
+        (lo, hi), (lo_slot, hi_slot) = bound, sl
         hull = hull_rows(sup[:self.K], est, footholds, slot_of, self.plan.foot_half, m,
                          tp["groups"])
         reach_prev = np.zeros((m, 2))

@@ -14,7 +14,7 @@ import dataclasses as dc
 
 import numpy as np
 
-from .dynamics import COP, H, HD, XI, X, hdot_from_cmp_rates
+from .dynamics import COP, H, HD, XI, X, hdot_xy
 from .gait import FootstepPlan
 from .height import HeightPlan
 from .mpc import MpcSolution, SparseDcmMpc
@@ -23,6 +23,7 @@ from .scenario import Scenario
 
 # Status codes on the controller's status port.
 OK, FALLBACK, BAD_STATE = 0, 1, 2
+_MEMORY = np.array([HD, COP, H])     # the components the MPC carries between ticks
 
 
 @dc.dataclass
@@ -74,17 +75,18 @@ class MpcTick:
 
     def step(self, t: float, com_state) -> TickOutput:
         com_state = np.asarray(com_state, dtype=float)
-        if com_state.shape != (6,) or not np.all(np.isfinite(com_state)):
+        if com_state.shape != (6,) or not np.isfinite(com_state).all():
             self.bad_states += 1
             return self._hold(BAD_STATE)
         if self.memory is None:
             self.memory = self.initial_memory(t)
-        hp = self.builder.time_part(t)["height"]
+        tp = self.builder.time_part(t)
+        hp = tp["height"]
         psi0 = np.empty((2, 5))
         psi0[:, XI] = com_state[:2] + com_state[3:5] / hp["omega"]
         psi0[:, X] = com_state[:2]
-        psi0[:, [HD, COP, H]] = self.memory
-        d = self.builder.build(t, psi0, self.footholds)
+        psi0[:, _MEMORY] = self.memory
+        d = self.builder.build(t, psi0, self.footholds, tp=tp)
         sol = self.mpc.solve(d)
         status = OK
         if sol.ok:
@@ -101,8 +103,8 @@ class MpcTick:
             psi_now = self._interp(self.last, t)
             psi_next = self._interp(self.last, t + self.builder.Tk[0])
             psi_now[:, [XI, X]] = psi0[:, [XI, X]]
-        self.memory = psi_next[:, [HD, COP, H]].copy()
-        self.output = self._outputs(t, psi_now, psi_next, status, sol)
+        self.memory = psi_next[:, _MEMORY]
+        self.output = self._outputs(hp, psi_now, psi_next, status, sol)
         return self.output
 
     @staticmethod
@@ -113,19 +115,22 @@ class MpcTick:
                 out[ax, c] = np.interp(t, sol.times, sol.psi[ax, :, c])
         return out
 
-    def _outputs(self, t, psi_now, psi_next, status, sol) -> TickOutput:
-        hp = self.builder.time_part(t)["height"]
-        mg, z1 = self.builder.mg, hp["z1"]
-        cop = 0.5 * (psi_now[:, COP] + psi_next[:, COP])
-        hd = 0.5 * (psi_now[:, HD] + psi_next[:, HD])
+    def _outputs(self, hp, psi_now, psi_next, status, sol) -> TickOutput:
+        """``hp``: the height plan at the tick (:meth:`ProblemBuilder.time_part`).
+        In plain floats: a dozen numbers (numpy calls on pairs cost more)."""
+        mg, z1, c = self.builder.mg, hp["z1"], hp["c"]
+        (n0, n1), (x0, x1) = psi_now.tolist(), psi_next.tolist()
+        cop = (0.5 * (n0[COP] + x0[COP]), 0.5 * (n1[COP] + x1[COP]))
+        hd = (0.5 * (n0[HD] + x0[HD]), 0.5 * (n1[HD] + x1[HD]))
         steps = np.empty((self.plan.n_steps, 3))
         steps[:, :2] = self.footholds[2:]
         steps[:, 2] = self.height.ground
         return TickOutput(
-            dcm=np.array([psi_next[0, XI], psi_next[1, XI], z1 + hp["zd1"] / hp["w1"]]),
-            com=np.array([psi_next[0, X], psi_next[1, X], z1]),
-            cop=cop, cmp=cop + hp["c"] * hd, hdot=hdot_from_cmp_rates(hd * mg),
-            h=hdot_from_cmp_rates(psi_next[:, H] * mg), footsteps=steps, status=status,
+            dcm=np.array([x0[XI], x1[XI], z1 + hp["zd1"] / hp["w1"]]),
+            com=np.array([x0[X], x1[X], z1]),
+            cop=np.array(cop), cmp=np.array([cop[0] + c * hd[0], cop[1] + c * hd[1]]),
+            hdot=np.array(hdot_xy(hd[0] * mg, hd[1] * mg)),
+            h=np.array(hdot_xy(x0[H] * mg, x1[H] * mg)), footsteps=steps, status=status,
             solve_time=sol.solve_time, iterations=sol.iterations,
             failures=self.failures, bad_states=self.bad_states)
 

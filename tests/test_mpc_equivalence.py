@@ -65,6 +65,9 @@ def test_fast_tick_matches_condensed_reference(recorded):
     assert r["fallbacks"] == 0
     assert r["ticks_over_tolerance"] == 0, dev
     assert dev["cop"] < TOL and dev["hdot"] < TOL and dev["footsteps"] < TOL, dev
+    # ... and so do the whole planned CoP and Hdot (at this N; see mpc.SCHEDULE)
+    assert r["ticks_plan_over_tolerance"] == 0, dev
+    assert dev["plan_cop"] < TOL and dev["plan_hdot"] < TOL, dev
 
 
 def _tickdata_sequence(s, times, states):
