@@ -411,8 +411,11 @@ class ControllerProcess:
         emem = enc._mem(enc.GetMyContextFromRoot(self.root))
         lg = self.parts["loggers"]["state_utime"].FindLog(self.root)
         t, su = lg.sample_times(), lg.data()[0]
+        # Controller time minus the robot time of the state in use; both clocks count from
+        # the first state (the one the controller started from, _utime0).
         ok = su > 0
-        age = t[ok] - (su[ok] - su[ok][0]) * 1e-6 if np.any(ok) else np.zeros(0)
+        age = (t[ok] - (su[ok] - self._utime0) * 1e-6 if np.any(ok) and self._utime0 is not None
+               else np.zeros(0))
         wall = time.monotonic() - getattr(self, "wall_start", time.monotonic())
         self._poll_trips(mem)
         return dict(t=self.root.get_time(), states_seen=len(self.state_seqs),
@@ -423,7 +426,7 @@ class ControllerProcess:
                     commands_damping=self.damping_commands,
                     nan_commands=int(emem.nan_count), clipped_commands=int(emem.clip_count),
                     latency_wall=np.asarray(self.command_latency_wall),
-                    state_age=age - (age[0] if len(age) else 0.0),
+                    state_age=age,
                     realtime_factor=self.root.get_time() / max(wall, 1e-9),
                     cpu_per_sim_s=_cpu_per_sim_s(self),
                     paced_wall_s=self.paced_wall)

@@ -132,6 +132,11 @@ def test_walk_with_drops_and_latency(reference):
           f"dropped {pub['dropped']}, trips {ctl.counters()['watchdog_trips']}")
     assert ctl.counters()["watchdog_trips"] == 0
     assert np.all(d < 0.03), d
+    # the states the controller used were at least the added 5 ms old (its clock and the
+    # robot's both count from the first state), and not much more
+    age = ctl.counters()["state_age"]
+    print(f"age of the state used: median {1e3 * np.median(age):.1f} ms, max {1e3 * age.max():.1f} ms")
+    assert 0.005 - 1e-9 <= np.median(age) <= 0.012 and age.min() >= -1e-9, age
     assert np.nanmean(log["left_foot"][-10:, 0]) > 0.5
 
 
