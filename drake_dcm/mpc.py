@@ -46,7 +46,9 @@ Backends (``SparseDcmMpc(..., backend=)``):
              and factorised once; per tick ``update(q, l, u, Px, Ax)`` (a numeric
              refactorisation, no symbolic analysis) and an explicit warm start
              from the previous primal/dual solution, shifted in time by one tick
-             and re-indexed when a footstep lands (the slots move by one).
+             and re-indexed when a footstep lands (the slots move by one). ADMM
+             then runs along SCHEDULE: a few under-relaxed iterations with one
+             termination check, and only the ticks that need more continue.
              OSQP's own Ruiz scaling is off: it would be recomputed on every
              matrix update (~40 % of the update's time); instead the variables and
              rows are equilibrated once, at setup, by a fixed diagonal scaling of
@@ -536,11 +538,12 @@ class SparseDcmMpc:
     #   - from the shifted warm start a tick meets eps in fewer iterations
     #     under-relaxed than with OSQP's default alpha 1.6 (N = 100, median with a
     #     check every iteration: 13 with 1.6, 10 with 1.5, 9 with 1.4, 6 with 1.2);
-    #   - it stops less accurately, in the plan's far end: the largest deviation of the
-    #     planned CoP from a 1e-9 solution, N = 100 / 200, was 5.9e-5 / 8.8e-5 with 1.6
-    #     and 8.4e-5 / 3.4e-4 with 1.4, the latter 2.3 s ahead, where each tick re-plans;
-    #     the commanded CoP stayed within 2e-6 and the first 0.5 s within 7e-5
-    #     (with 1.2, 2.2e-4 at N = 100);
+    #   - it stops less accurately: the largest deviation of the planned CoP from a
+    #     1e-9 solution, N = 100 / 200, was 5.9e-5 / 8.8e-5 with 1.6 and 8.4e-5 / 3.4e-4
+    #     with 1.4 (at N = 200 mostly in the horizon's last samples, 2.3 s ahead, which
+    #     each tick re-plans; during the push 2.6e-4 at 0.1 s ahead), while the commanded
+    #     CoP stayed within 6.2e-5 of the condensed reference (bench); with 1.2 even
+    #     N = 100 was 2.2e-4 off;
     #   - a termination check costs about as much as an iteration, and with 1.4 88 % of
     #     the ticks converge within 9 iterations, none within 4: one check at 9, then
     #     every 3 to 15;
@@ -794,7 +797,7 @@ class SparseDcmMpc:
             solver.update_settings(st)
             solver.solve()
             iters += int(solver.info.iter)
-        if iters > self.SCHEDULE[0][0]:         # back to the first phase for the next tick
+        if iters > self._phase(0)[0]:           # back to the first phase for the next tick
             st.max_iter, st.check_termination, st.alpha = self._phase(0)
             st.time_limit = float(self.TIME_LIMIT or 1e10)
             solver.update_settings(st)

@@ -99,8 +99,8 @@ class Mpc:
     horizon_time: float = 0.0          # s; 0 = preview_steps * (ssp + middle_dsp)
     weights: Weights = dc.field(default_factory=Weights)
     step_limits: StepLimits = dc.field(default_factory=StepLimits)
-    osqp_eps: float = 1e-5             # OSQP eps_abs = eps_rel; 1e-4 saves 5 of 15 iterations
-                                       # but moved the CoP 2.2e-4 m from the condensed oracle
+    osqp_eps: float = 1e-5             # OSQP eps_abs = eps_rel (the iterations and accuracy
+                                       # it gives: SparseDcmMpc.SCHEDULE)
     terminal: str = "soft"             # eq. (14): hard equalities, or soft (penalised)
 
 

@@ -163,3 +163,29 @@ def test_active_row_scaling_speeds_up_the_hard_ticks(comparison, monkeypatch):
                         sum(o.status == FALLBACK for o in outs))
     assert stats[3.0][1] == 0, stats
     assert stats[3.0][0] < 0.8 * stats[1.0][0], stats
+
+
+def test_admm_phases_continue_one_run(monkeypatch):
+    """SCHEDULE's phases continue OSQP's iterate: a schedule split into two phases with
+    the same relaxation and check interval gives, bit for bit, the decisions of a single
+    phase (rho adaptation off: OSQP counts its interval per solve call), and the first
+    phase's settings are back after every tick."""
+    from drake_dcm.bench import configure, record_states
+    from drake_dcm.scenario import load_scenario
+    s = configure(load_scenario("paper_comparison"), 30, 3)
+    s.push.force = [0.0, 0.0]
+    times, states = record_states(s)
+    monkeypatch.setattr(SparseDcmMpc, "OSQP_SETTINGS", {"adaptive_rho": False})
+    outs = {}
+    for name, schedule in (("one", ((150, 5, 1.6),)), ("split", ((5, 5, 1.6), (None, 5, 1.6)))):
+        monkeypatch.setattr(SparseDcmMpc, "SCHEDULE", schedule)
+        tick = MpcTick(s)
+        outs[name] = []
+        for t, x in zip(times[60:160], states[60:160]):
+            o = tick.step(float(t), x)
+            st = tick.mpc.workspace.settings
+            assert (st.max_iter, st.check_termination, st.alpha) == schedule[0]
+            outs[name].append((o.iterations, *o.cop, *o.hdot, *o.footsteps.ravel()))
+    one, split = np.array(outs["one"]), np.array(outs["split"])
+    assert np.any(one[:, 0] > 5)                                # some ticks use phase 2
+    assert np.array_equal(one, split)
