@@ -81,10 +81,12 @@ def run_lipm(s: Scenario, mpc_factory=None) -> dict:
 # Early capture (the sweep's stopping rule, ours): once every footstep has landed, the
 # DCM lying this far inside the final support polygon means the CoP alone can hold it
 # (0-step capturability, Koolen 2012), so the rest of the run cannot fall. Checked
-# from CAPTURE_DELAY after the last touchdown. 0.3 s, 0.1 s and 0 gave the same 1539
-# verdicts and fall times on the full paper_comparison sweep (0.1: 5 % less time than 0.3).
+# from CAPTURE_DELAY after the last touchdown. On the full paper_comparison sweep
+# (1546 cases) 0.1 s and 0 gave the verdicts and fall times of the runs to the end
+# (--no-early-stop), every one (0: 251 s, 0.1: 256 s, to the end: 489 s); so did
+# 0.3 s with the earlier MPC.
 CAPTURE_DEPTH = 0.02      # m
-CAPTURE_DELAY = 0.1       # s
+CAPTURE_DELAY = 0.0       # s
 _TERMINATED = SimulatorStatus.ReturnReason.kReachedTerminationCondition
 
 
