@@ -309,7 +309,6 @@ class FixedRows:
         ticks of one problem (structural coefficients, the zero rows of the dynamics,
         the terminal and budget bounds) are written only when their inputs change."""
         v, lo, hi, S, pos = self._v, self._lo, self._hi, self.stack, self.pos
-        used = d.slot_step >= 0
         key = (id(d.Ad), id(d.Bd))
         if self._dyn_key != key:
             Mn, Mp = dynamics_rows(d.Ad, d.Bd, d.Tk)
@@ -346,9 +345,8 @@ class FixedRows:
         if self._changed("slot", prev.tobytes()):
             v[pos["slot"]] = (self._off[None] == prev[:, :, None]).reshape(2, -1) * -1.0
         off = np.where(d.reach_prev_slot[None, :] >= 0, 0.0, d.reach_prev.T)
-        fixed = np.where(used[None, :], d.slot_fixed.T, 0.0)
-        lo[S["slot"]] = np.where(free, d.reach_lo.T + off, fixed)
-        hi[S["slot"]] = np.where(free, d.reach_hi.T + off, fixed)
+        lo[S["slot"]] = np.where(free, d.reach_lo.T + off, d.slot_value)
+        hi[S["slot"]] = np.where(free, d.reach_hi.T + off, d.slot_value)
         # eq. (15) on the row of the touchdown sample
         tk = np.where(free & (d.touchdown_k[None, :] > 0), d.touchdown_k[None, :], -1)
         if self._changed("reach15", (tk.tobytes(), d.com_distance)):
@@ -675,11 +673,11 @@ class SparseDcmMpc:
         # A fixed rho-adaptation interval: OSQP's default (0) derives it from the measured
         # setup time, which would make the iterates, and a sweep's verdicts at the edge,
         # depend on the machine's load.
-        out = dict(eps_abs=self.eps, eps_rel=self.eps, max_iter=self._phase(0)[0], polishing=False,
+        max_iter, check, alpha = self._phase(0)
+        out = dict(eps_abs=self.eps, eps_rel=self.eps, max_iter=max_iter, polishing=False,
                    verbose=False, warm_starting=True, adaptive_rho=True,
                    adaptive_rho_interval=25, time_limit=float(self.TIME_LIMIT or 1e10),
-                   check_termination=self._phase(0)[1], scaling=self.OSQP_SCALING,
-                   alpha=self._phase(0)[2])
+                   check_termination=check, scaling=self.OSQP_SCALING, alpha=alpha)
         out.update(self.OSQP_SETTINGS)
         return out
 
@@ -821,9 +819,8 @@ class SparseDcmMpc:
         zz = z.reshape(2, lay.per_axis)
         fixed = ~d.slot_free                                         # (2, m)
         if fixed.any():
-            val = np.where((d.slot_step >= 0)[None, :], d.slot_fixed.T, 0.0)
             p = zz[:, nx * N:]
-            p[fixed] = val[fixed]
+            p[fixed] = d.slot_value[fixed]
         if d.hd_max == 0.0 and lay.cmp:
             for c in lay.col[[HD, H]]:
                 zz[:, c:nx * N:nx] = 0.0
@@ -887,8 +884,7 @@ class SparseDcmMpc:
             has = src >= 0
             srcc = np.maximum(src, 0)
             p = xx[:, lay.nx * N:]
-            fill = np.where(d.slot_free, d.slot_nominal.T,
-                            np.where((d.slot_step >= 0)[None, :], d.slot_fixed.T, 0.0))
+            fill = np.where(d.slot_free, d.slot_nominal.T, d.slot_value)
             p[:] = np.where(has[None, :], p[:, srcc], fill)
             rw = R.stack["slot"]
             y[rw] = np.where(has[None, :], y[rw[:, srcc]], 0.0)

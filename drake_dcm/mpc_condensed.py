@@ -187,7 +187,7 @@ class CondensedDcmMpc:
         for ax in range(2):
             g = result.GetSolution(zs[ax])
             finite &= bool(np.all(np.isfinite(g)))
-            c, M, cu, Mu = preds[ax]
+            c, M = preds[ax][:2]
             psi[ax] = c + M @ g[:nU]
             slots[:, ax] = g[nU: nU + m]
         ok = bool(result.is_success()) and finite

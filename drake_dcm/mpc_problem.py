@@ -74,11 +74,15 @@ class TickData:
     hull_w: np.ndarray | None = None    # (K, m, 2) slot coefficients
     hull_lo: np.ndarray | None = None   # (K,)
     hull_hi: np.ndarray | None = None
-    # (2, m) per axis: whether the slot is a decision variable (used, and not fixed)
+    # (2, m) per axis: whether the slot is a decision variable (used, and not fixed), and
+    # its fixed value (0 where unused, NaN where free)
     slot_free: np.ndarray = dc.field(init=False, repr=False)
+    slot_value: np.ndarray = dc.field(init=False, repr=False)
 
     def __post_init__(self):
-        self.slot_free = (self.slot_step >= 0)[None, :] & np.isnan(self.slot_fixed.T)
+        used = (self.slot_step >= 0)[None, :]
+        self.slot_free = used & np.isnan(self.slot_fixed.T)
+        self.slot_value = np.where(used, self.slot_fixed.T, 0.0)
 
     @property
     def N(self):
