@@ -135,3 +135,39 @@ def test_push_force_is_a_context_parameter():
     assert np.array_equal(p.get_output_port().Eval(ctx), [0.0, -30.0, 0.0])
     with pytest.raises(ValueError, match="push.force"):
         p.set_force(ctx, [math.nan, 0.0])
+
+
+def _closed_loop(s, block):
+    from drake_dcm.diagrams.lipm import build_lipm
+    diagram, parts = build_lipm(s, log=False, block=block)
+    sim = Simulator(diagram)
+    plant = parts["plant"]
+    ctx = plant.GetMyContextFromRoot(sim.get_context())
+    sim.Initialize()
+    return sim, plant, ctx
+
+
+@pytest.mark.parametrize("mode,force,start,duration", [
+    ("cop+steps", [0.0, 330.0], 1.1037, 0.0571),     # a push off the controller's grid
+    ("cop+steps+cmp", [900.0, 0.0], 1.1, 0.1),       # falls
+])
+def test_lipm_plant_block_mode_is_the_per_step_plant(comparison, mode, force, start, duration):
+    """One event per controller tick (block mode) does the plant's per-step events bit
+    for bit: the closed-loop state is identical at every tick, through footstep
+    touchdowns, a push that starts and ends between ticks, and a fall."""
+    import dataclasses as dc
+    s = dc.replace(comparison, mpc=dc.replace(comparison.mpc, mode=mode),
+                   push=dc.replace(comparison.push, force=force, start=start, duration=duration))
+    sim1, p1, c1 = _closed_loop(s, 1)
+    simk, pk, ck = _closed_loop(s, 10)
+    pk.set_force(pk.GetMyMutableContextFromRoot(simk.get_mutable_context()), force)
+    period, landed = s.mpc.period, 0
+    for k in range(1, 330):
+        sim1.AdvanceTo(k * period)
+        simk.AdvanceTo(k * period)
+        x1, xk = p1._xv(c1), pk._xv(ck)
+        assert np.array_equal(x1, xk), (k * period, np.flatnonzero(x1 != xk))
+        landed = max(landed, int(x1[-p1.nf:].sum()))
+    fell = p1.GetOutputPort("fallen").Eval(c1)[0] > 0.5
+    assert fell == (force[0] > 0)
+    assert fell or landed == p1.nf               # (the two initial feet count as landed)

@@ -10,6 +10,7 @@ runs that differ only in the push force, simulating their common part once.
 from __future__ import annotations
 
 import dataclasses as dc
+import math
 import os
 import pickle
 import time
@@ -29,21 +30,25 @@ from ..systems.push import PushDisturbance
 from ..tick import MpcTick
 
 
-def build_lipm(s: Scenario, mpc_factory=None, log: bool = True):
+def build_lipm(s: Scenario, mpc_factory=None, log: bool = True, block: int = 1):
+    """``block`` > 1: the plant in block mode (see :class:`LipmPlant`), with the push
+    as its parameter and no PushDisturbance (parts["push"] is None); no loggers."""
     plan = FootstepPlan.from_scenario(s)
     height = HeightPlan.from_scenario(s, plan)
     b = DiagramBuilder()
     ctrl = b.AddNamedSystem("mpc", DcmMpcController(MpcTick(s, plan, height, mpc_factory)))
-    plant = b.AddNamedSystem("lipm", LipmPlant(s, plan, height))
-    push = b.AddNamedSystem("push", PushDisturbance(s.push.force, s.push.start, s.push.duration))
+    plant = b.AddNamedSystem("lipm", LipmPlant(s, plan, height, block=block))
     b.Connect(plant.GetOutputPort("com_state"), ctrl.GetInputPort("com_state"))
     for name in ("desired_cop", "desired_hdot"):
         b.Connect(ctrl.GetOutputPort(name), plant.GetInputPort(name))
     b.Connect(ctrl.GetOutputPort("footsteps"), plant.GetInputPort("footsteps"))
-    b.Connect(push.get_output_port(), plant.GetInputPort("external_force"))
+    push = None
+    if block == 1:
+        push = b.AddNamedSystem("push", PushDisturbance(s.push.force, s.push.start, s.push.duration))
+        b.Connect(push.get_output_port(), plant.GetInputPort("external_force"))
     dt, period = s.sim.plant_period, s.mpc.period
     loggers = {}
-    if log:
+    if log and block == 1:
         for name in ("com_state", "cop", "cmp", "hdot", "angular_momentum", "feet", "fallen"):
             loggers[name] = LogVectorOutput(plant.GetOutputPort(name), b, dt)
         loggers["force"] = LogVectorOutput(push.get_output_port(), b, dt)
@@ -90,24 +95,58 @@ CAPTURE_DELAY = 0.0       # s
 _TERMINATED = SimulatorStatus.ReturnReason.kReachedTerminationCondition
 
 
+def _on_grid(t: float, period: float) -> bool:
+    return abs(t / period - round(t / period)) < 1e-9
+
+
 class _LeanRun:
     """The sweep's lean run of one scenario: no loggers, a monitor that ends it at a
-    fall or (``early_stop``) at early capture; it can be advanced in pieces."""
+    fall or (``early_stop``) at early capture; it can be advanced in pieces.
 
-    def __init__(self, s: Scenario, early_stop: bool):
-        diagram, parts = build_lipm(s, log=False)
+    The plant runs in block mode (one event per controller tick, the same steps bit
+    for bit; see :class:`LipmPlant`) where everything the run reads between events
+    falls on the controller ticks: the early-capture checks and the end time.
+    ``block=1`` forces the plant's per-step events."""
+
+    def __init__(self, s: Scenario, early_stop: bool, block: int | None = None):
+        plan = FootstepPlan.from_scenario(s)
+        self.next_check = (plan.touchdown[-1] if plan.n_steps else 0.0) + CAPTURE_DELAY
+        self.t_end = plan.duration + s.sim.settle_time
+        if block is None:
+            K = s.mpc.period / s.sim.plant_period
+            block = int(round(K))
+            if (block < 2 or abs(K - block) > 1e-9 or not _on_grid(self.t_end, s.mpc.period)
+                    or not _on_grid(self.next_check, s.mpc.period)):
+                block = 1
+        self.block = block
+        diagram, parts = build_lipm(s, log=False, block=block)
         self.s, self.early_stop = s, early_stop
         self.sim = Simulator(diagram)
         ctx = self.sim.get_mutable_context()
         self.plant, self.plan, self.height = parts["plant"], parts["plan"], parts["height"]
         self.push = parts["push"]
         self.pctx = self.plant.GetMyContextFromRoot(ctx)
-        self.push_ctx = self.push.GetMyMutableContextFromRoot(ctx)
-        self.next_check = (self.plan.touchdown[-1] if self.plan.n_steps else 0.0) + CAPTURE_DELAY
         self.captured = self.ended = False
-        self.t_end = self.plan.duration + s.sim.settle_time
         self.sim.set_monitor(self._monitor)
         self.sim.Initialize()
+
+    def set_force(self, force) -> None:
+        ctx = self.sim.get_mutable_context()
+        if self.push is None:
+            self.plant.set_force(self.plant.GetMyMutableContextFromRoot(ctx), force)
+        else:
+            self.push.set_force(self.push.GetMyMutableContextFromRoot(ctx), force)
+
+    def before_push(self) -> float:
+        """The latest time the run can be advanced to with no plant step having read
+        the push force yet (half a step before the event that first reads it)."""
+        dt, K = self.s.sim.plant_period, self.block
+        first = math.ceil((self.s.push.start - 1e-9) / dt - 1e-9)    # first step it can act on
+        if K == 1:
+            t = (first - 0.5) * dt
+        else:
+            t = (first // K * K + 0.5) * dt          # the event of step first is at (first//K*K + 1) dt
+        return min(max(0.0, t), self.t_end)
 
     def _dcm_and_polygon(self, t):
         com = self.plant.GetOutputPort("com_state").Eval(self.pctx)
@@ -138,7 +177,8 @@ class _LeanRun:
         fallen = self.plant.GetOutputPort("fallen").Eval(self.pctx)
         out = dict(t_end=t, stopped_early=self.captured)
         if fallen[0] > 0.5:
-            return dict(out, recovered=False, fell_at=float(fallen[1]))
+            # (the run ends at the fall, or in block mode at the next controller tick)
+            return dict(out, t_end=float(fallen[1]), recovered=False, fell_at=float(fallen[1]))
         if self.captured:
             return dict(out, recovered=True, fell_at=None)
         dcm, speed, poly = self._dcm_and_polygon(t)
@@ -188,7 +228,7 @@ class SharedPrefix:
         key = repr((dc.replace(s, push=dc.replace(s.push, force=[0.0, 0.0])), early_stop))
         if key not in self.prefixes:
             run = _LeanRun(s, early_stop)
-            run.advance(min(max(0.0, s.push.start - 0.5 * s.sim.plant_period), run.t_end))
+            run.advance(run.before_push())
             self.prefixes[key] = run, {}
             if len(self.prefixes) > self.keep:
                 del self.prefixes[next(iter(self.prefixes))]
@@ -207,7 +247,7 @@ class SharedPrefix:
             try:
                 os.close(r)
                 try:
-                    run.push.set_force(run.push_ctx, force)
+                    run.set_force(force)
                     msg = ("ok", run.verdict())
                 except BaseException as e:
                     msg = ("error", f"{type(e).__name__}: {e}")

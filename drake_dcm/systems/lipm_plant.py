@@ -22,18 +22,31 @@ Output ports:
     fallen (2: flag, time of the fall or -1)
 A fall is declared when the CoM leaves the support polygon by more than
 ``fall_com_margin``; the state then stops changing.
+
+Block mode (``block=K``, the sweep's lean runs): one discrete event per controller
+tick does the same K plant steps, bit for bit, for a fraction of the framework's
+per-step cost. The controller ticks at T_k = k K dt, and a step at time T_k reads
+the command of the tick before (both update at T_k, from the state before), so the
+event sits one plant step later, at T_k + dt: it does the step at T_k with the
+command it held from the last event and the K - 1 steps after it with the command
+now on the ports, and leaves the state of T_{k+1}. The state is exact at the ticks
+(where the controller and the monitor read it) and up to one tick ahead between
+them. A port can only be read at the event, so the external force is the scenario's
+push, a parameter of the plant (:meth:`set_force`); the external_force port is not
+read.
 """
 from __future__ import annotations
 
 import math
 
 import numpy as np
-from pydrake.systems.framework import LeafSystem
+from pydrake.systems.framework import BasicVector, LeafSystem
 
 from ..dynamics import cmp_rates_xy, hdot_xy
 from ..gait import FootstepPlan, closest_point, polygon_edges
 from ..height import HeightPlan
 from ..scenario import Scenario
+from .push import _force3, push_active
 
 COM, VEL, HM, COP_, CMP_, HD_, FELL = (slice(0, 2), slice(2, 4), slice(4, 6), slice(6, 8),
                                        slice(8, 10), slice(10, 12), slice(12, 14))
@@ -41,8 +54,12 @@ NFIX = 14
 
 
 class LipmPlant(LeafSystem):
-    def __init__(self, s: Scenario, plan: FootstepPlan, height: HeightPlan, com0=None):
+    def __init__(self, s: Scenario, plan: FootstepPlan, height: HeightPlan, com0=None,
+                 block: int = 1):
         super().__init__()
+        if block < 1 or (block > 1 and abs(s.mpc.period - block * s.sim.plant_period) > 1e-12):
+            raise ValueError(f"block: must be 1 or mpc.period / plant_period, got {block}")
+        self.block = block
         self.s, self.plan, self.height = s, plan, height
         self.dt = s.sim.plant_period
         self.mass = s.robot.mass
@@ -59,7 +76,14 @@ class LipmPlant(LeafSystem):
         x0[NFIX:NFIX + 2 * self.nf] = plan.nominal.ravel()
         x0[NFIX + 2 * self.nf:NFIX + 2 + 2 * self.nf] = 1.0      # initial feet are placed
         self._x = self.DeclareDiscreteState(x0)
-        self.DeclarePeriodicDiscreteUpdateEvent(self.dt, 0.0, self._update)
+        if block == 1:
+            self.DeclarePeriodicDiscreteUpdateEvent(self.dt, 0.0, self._update)
+        else:
+            # the command of the last event: cop (2), hdot (2), footsteps (3 n)
+            self._held = self.DeclareDiscreteState(4 + 3 * plan.n_steps)
+            self._push = self.DeclareNumericParameter(BasicVector(_force3(s.push.force)))
+            self.DeclareInitializationDiscreteUpdateEvent(self._hold_command)
+            self.DeclarePeriodicDiscreteUpdateEvent(block * self.dt, self.dt, self._update_block)
         deps = {self.xd_ticket()}
         self.DeclareVectorOutputPort("com_state", 6, self._calc_com, prerequisites_of_calc=deps)
         for name, sl in (("cop", COP_), ("cmp", CMP_), ("hdot", HD_), ("angular_momentum", HM),
@@ -121,15 +145,16 @@ class LipmPlant(LeafSystem):
                 feet[3 * k + 2] = self.height.ground
         out.SetFromVector(feet)
 
-    def _land_feet(self, ctx, t, x) -> bool:
+    def _land_feet(self, read_steps, t, x) -> bool:
         """Latch every footstep whose touchdown time has come at the adjusted footstep
-        (the nominal one if that is not finite). The footsteps input is read only then."""
+        (the nominal one if that is not finite). The footsteps (``read_steps()``, a list)
+        are read only then."""
         nf, plan = self.nf, self.plan
         steps = None
         for j, td in enumerate(self._touchdown):
             if not x[NFIX + 2 * nf + 2 + j] and td <= t + 1e-9:
                 if steps is None:
-                    steps = self._steps_in.Eval(ctx).tolist()
+                    steps = read_steps()
                 px, py = steps[3 * j], steps[3 * j + 1]
                 if not (math.isfinite(px) and math.isfinite(py)):
                     px, py = plan.nominal[2 + j].tolist()
@@ -138,26 +163,71 @@ class LipmPlant(LeafSystem):
         return steps is not None
 
     def _update(self, ctx, dstate):
-        """One exact LIPM step of the held command about the pivot c = cmp - F/(m lambda^2):
+        x = self._xv(ctx).tolist()
+        if x[12] > 0.5:
+            return
+        landed = self._step(ctx.get_time(), x, self._cop_in.Eval(ctx).tolist(),
+                            self._hdot_in.Eval(ctx).tolist(),
+                            lambda: self._steps_in.Eval(ctx).tolist(),
+                            self._force_in.Eval(ctx).tolist())
+        out = dstate.get_mutable_value(self._x)
+        if landed:
+            out[:] = x
+        else:
+            out[:NFIX] = x[:NFIX]
+
+    def _command(self, ctx) -> list:
+        return (self._cop_in.Eval(ctx).tolist() + self._hdot_in.Eval(ctx).tolist()
+                + self._steps_in.Eval(ctx).tolist())
+
+    def _hold_command(self, ctx, dstate):
+        dstate.get_mutable_value(self._held)[:] = self._command(ctx)
+
+    def set_force(self, ctx, force) -> None:
+        """Block mode: the push force (N, [fx, fy]) over the scenario's push window."""
+        ctx.get_mutable_numeric_parameter(self._push).SetFromVector(_force3(force))
+
+    def _update_block(self, ctx, dstate):
+        """The K plant steps from the tick T_k = now - dt (see the module docstring)."""
+        x = self._xv(ctx).tolist()
+        held = ctx.get_discrete_state(self._held).value().tolist()
+        now = self._command(ctx)
+        dstate.get_mutable_value(self._held)[:] = now
+        if x[12] > 0.5:
+            return
+        K, dt, push = self.block, self.dt, self.s.push
+        first = round(ctx.get_time() / dt) - 1          # index of the step at T_k
+        force = ctx.get_numeric_parameter(self._push).value().tolist()
+        zero = [0.0, 0.0, 0.0]
+        for j in range(K):
+            # the step times as the framework computes periodic event times (i * dt)
+            t = float(first + j) * dt
+            cmd = held if j == 0 else now
+            self._step(t, x, cmd[0:2], cmd[2:4], lambda c=cmd: c[4:],
+                       force if push_active(t, push.start, push.duration) else zero)
+            if x[12] > 0.5:
+                break
+        dstate.get_mutable_value(self._x)[:] = x
+
+    def _step(self, t, x, cop, hdot, read_steps, force) -> bool:
+        """One exact LIPM step from time t of the held command about the pivot
+        c = cmp - F/(m lambda^2), on the state list x in place:
 
             x+ = c + (x - c) cosh(lambda dt) + xd sinh(lambda dt) / lambda
             xd+ = (x - c) lambda sinh(lambda dt) + xd cosh(lambda dt)
 
         in plain floats (the state is ~26 numbers; per-element numpy calls cost more
-        than the arithmetic)."""
-        x = self._xv(ctx).tolist()
-        if x[12] > 0.5:
-            return
-        t, dt, r = ctx.get_time(), self.dt, self.s.robot
-        landed = self._land_feet(ctx, t, x)
-        cx, cy = self._cop_in.Eval(ctx).tolist()
+        than the arithmetic). Whether a footstep landed."""
+        dt, r = self.dt, self.s.robot
+        landed = self._land_feet(read_steps, t, x)
+        cx, cy = cop
         if math.isfinite(cx) and math.isfinite(cy):
             cx, cy = closest_point(self._support(t, x)[1], cx, cy)
         else:
             cx, cy = x[6], x[7]
         # Per-axis CMP rates (eq. 7), clipped to hdot_max, then to what keeps the
         # momentum within h_max over the step.
-        hx, hy = self._hdot_in.Eval(ctx).tolist()
+        hx, hy = hdot
         hm, hmax = r.hdot_max, r.h_max
         if math.isfinite(hx) and math.isfinite(hy):
             rx, ry = cmp_rates_xy(hx, hy)
@@ -170,7 +240,7 @@ class LipmPlant(LeafSystem):
         rx, ry = (nx - ax) / dt, (ny - ay) / dt
         fz, lam, ch, sh = self._pendulum(t + 0.5 * dt)
         mx, my = cx + rx / fz, cy + ry / fz
-        fx, fy, _ = self._force_in.Eval(ctx).tolist()
+        fx, fy = force[0], force[1]
         fx, fy = (fx if math.isfinite(fx) else 0.0), (fy if math.isfinite(fy) else 0.0)
         k = self.mass * lam * lam
         ex, ey = mx - fx / k, my - fy / k            # effective pivot: the CMP shifted by F
@@ -181,8 +251,4 @@ class LipmPlant(LeafSystem):
         qx, qy = closest_point(self._support(t + dt, x)[1], x[0], x[1])
         if math.hypot(x[0] - qx, x[1] - qy) > self.s.sim.fall_com_margin:
             x[12], x[13] = 1.0, t + dt
-        out = dstate.get_mutable_value(self._x)
-        if landed:
-            out[:] = x
-        else:
-            out[:NFIX] = x[:NFIX]
+        return landed

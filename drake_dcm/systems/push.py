@@ -13,6 +13,12 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 
+def push_active(t: float, start: float, duration: float) -> bool:
+    """Whether the push acts at time t: start <= t < start + duration. The small epsilon
+    makes a push of duration D cover D / dt whole plant steps."""
+    return start - 1e-9 <= t < start + duration - 1e-9
+
+
 def _force3(force) -> np.ndarray:
     f = np.zeros(3)
     f[:len(force)] = force
@@ -35,9 +41,7 @@ class PushDisturbance(LeafSystem):
         context.get_mutable_numeric_parameter(self._force).SetFromVector(_force3(force))
 
     def _calc(self, context, out):
-        t = context.get_time()
-        # The small epsilon makes a push of duration D cover D / dt whole plant steps.
-        if self.start - 1e-9 <= t < self.start + self.duration - 1e-9:
+        if push_active(context.get_time(), self.start, self.duration):
             out.SetFromVector(context.get_numeric_parameter(self._force).value())
         else:
             out.SetFromVector(self._zero)
