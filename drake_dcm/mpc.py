@@ -75,6 +75,7 @@ from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
 
 import osqp as _osqp
 
+from .active_set import ActiveSetQP
 from .dynamics import COP, H, HD, HDD, COPD, NU, NX, XI, X, discretize
 from .mpc_problem import TickData, fold_fixed_slots, hull_samples
 
@@ -559,6 +560,18 @@ class SparseDcmMpc:
     ACTIVE_ROW_SCALE = 3.0
     ACTIVE_DUAL = 1e-6     # |y| above this fraction of max |y|: the row is active
     COLD_EPS = 0.1         # tolerance factor of cold-started solves
+    # A warm tick is first solved by the active-set method (drake_dcm.active_set) from
+    # the shifted warm start, with at most ACTIVE_SET_ITERS factorisations; only when it
+    # does not meet the KKT conditions does ADMM (SCHEDULE) solve the tick, from the same
+    # warm start, and an iterate ADMM leaves unacceptable at its cap gets a second
+    # active-set solve (at most ACTIVE_SET_AFTER). 0: off. Measured on six cases of the
+    # sweep (sweep-case MPC time 1.80 -> 1.16 s): from the warm start the active set
+    # is right, or one or two rows off, on most ticks, and one factorisation with a
+    # refinement step (~0.3 ms at N = 100) is less than OSQP's refactorisation and nine
+    # ADMM iterations (~0.6 ms); after near-limit pushes, where ADMM ran to its cap on
+    # up to 69 ticks of a run with mm-level errors, the method converges in a few.
+    ACTIVE_SET_ITERS = 6
+    ACTIVE_SET_AFTER = 12
 
     def __init__(self, N: int, m: int, Tk: np.ndarray, weights, mg: float, eps: float = 1e-5,
                  backend: str = "osqp", max_iter: int = 150, shift_warm_start: bool = True,
@@ -602,6 +615,8 @@ class SparseDcmMpc:
         self._offsets = np.concatenate([[0.0], np.cumsum(Tk)])
         self._shift_cache = {}
         self.timing = {}             # s, per phase of the last solve
+        self._active = None          # the ActiveSetQP, made on first use
+        self.last_status = None      # how the last tick was solved
 
     # ------------------------------------------------------------ description
     def program_matrices(self):
@@ -681,6 +696,17 @@ class SparseDcmMpc:
         out.update(self.OSQP_SETTINGS)
         return out
 
+    def _active_set_solve(self, z0, y0, max_iter: int, t_start: float):
+        """The active-set solve of this tick's scaled QP from (z0, y0): (z, y, iterations)
+        when it meets the KKT conditions within ``max_iter`` factorisations (and, in real
+        time, before TIME_LIMIT from ``t_start``), else None."""
+        if self._active is None:
+            self._active = ActiveSetQP(self.cost.matrix(self.cost._v), self.rows.matrix(self.rows._v))
+        deadline = t_start + self.TIME_LIMIT if self.TIME_LIMIT else None
+        zs, ys, k, ok = self._active.solve(*self._scaled, z0, y0, max_iter=max_iter,
+                                           deadline=deadline)
+        return (zs, ys, k) if ok and math.isfinite(zs @ zs) else None
+
     def _setup(self, Px, q, Ax, lo, hi):
         P, A = self.cost.matrix(Px), self.rows.matrix(Ax)
         sc = _Scaling(P, A, q, iters=self.SCALING_ITERS)
@@ -726,46 +752,73 @@ class SparseDcmMpc:
             E, fA, cE, Ec = self._row_scaled
         else:
             fA, cE, Ec = sc.fA, sc.cE, sc.Ec
-        if not fresh:            # (the set-up has this tick's data, unscaled rows)
-            solver.update_data_vec(q=q * sc.Dc, l=np.maximum(lo, -self.LOOSE) * E,
-                                   u=np.minimum(hi, self.LOOSE) * E)
-            solver.update_data_mat(P_x=Px * sc.fP, P_i=None, A_x=Ax * fA, A_i=None)
-        ws = self.workspace
-        t2 = time.perf_counter()
-        if warm:
-            solver.warm_start(x0 * sc.Dinv, y0 * cE)
-        else:
-            # A cold start (first tick, after a failure) has no earlier iterate to refine
-            # over the next ticks: solve it tighter, so that it is as exact as the warm ones.
-            ws.update_settings(eps_abs=self.eps * self.COLD_EPS, eps_rel=self.eps * self.COLD_EPS)
-        iters = self._run(ws, t1)
-        if not warm:
-            ws.update_settings(eps_abs=self.eps, eps_rel=self.eps)
+        # this tick's QP as OSQP has it (scaled)
+        self._scaled = (Px * sc.fP, q * sc.Dc, Ax * fA, np.maximum(lo, -self.LOOSE) * E,
+                        np.minimum(hi, self.LOOSE) * E)
+        refined, iters = None, 0
+        if warm and self.ACTIVE_SET_ITERS:
+            refined = self._active_set_solve(x0 * sc.Dinv, y0 * cE, self.ACTIVE_SET_ITERS, t1)
+        ta = t2 = time.perf_counter()
+        if refined is None:
+            ws = self.workspace
+            if not fresh:            # (the set-up has this tick's data, unscaled rows)
+                Pxs, qs, Axs, ls, us = self._scaled
+                solver.update_data_vec(q=qs, l=ls, u=us)
+                solver.update_data_mat(P_x=Pxs, P_i=None, A_x=Axs, A_i=None)
+            t2 = time.perf_counter()
+            if warm:
+                solver.warm_start(x0 * sc.Dinv, y0 * cE)
+            else:
+                # A cold start (first tick, after a failure) has no earlier iterate to refine
+                # over the next ticks: solve it tighter, so that it is as exact as the warm ones.
+                ws.update_settings(eps_abs=self.eps * self.COLD_EPS, eps_rel=self.eps * self.COLD_EPS)
+            iters = self._run(ws, t1)
+            if not warm:
+                ws.update_settings(eps_abs=self.eps, eps_rel=self.eps)
         t3 = time.perf_counter()
-        info = solver.info
-        self.last_info = info
-        x = np.asarray(solver.solution.x) * sc.D
-        y = np.asarray(solver.solution.y) * Ec
-        z = self._project(d, x)
-        status = str(info.status)
         S = _osqp.SolverStatus
-        good = info.status_val == S.OSQP_SOLVED
-        if info.status_val in (S.OSQP_SOLVED_INACCURATE, S.OSQP_MAX_ITER_REACHED,
-                               S.OSQP_TIME_LIMIT_REACHED):
-            # Real-time iteration cap: accept the iterate only when it is primal feasible
-            # to ACCEPT_PRIM (m) and near-stationary (ACCEPT_DUAL); the warm start lets the
-            # next ticks continue converging. Otherwise the tick falls back.
-            prim, dual = self._residuals(z, y, Px, q, Ax, lo, hi)
-            good = prim <= self.ACCEPT_PRIM and dual <= self.ACCEPT_DUAL
-            if good:
-                status += " (accepted)"
+        if refined is not None:
+            good, status = True, f"solved (active set, {refined[2]} iterations)"
+        else:
+            info = solver.info
+            self.last_info = info
+            status = str(info.status)
+            good = info.status_val == S.OSQP_SOLVED
+            refined = None
+            if info.status_val in (S.OSQP_SOLVED_INACCURATE, S.OSQP_MAX_ITER_REACHED,
+                                   S.OSQP_TIME_LIMIT_REACHED):
+                # Real-time iteration cap: accept the iterate only when it is primal
+                # feasible to ACCEPT_PRIM (m) and near-stationary (ACCEPT_DUAL); the warm
+                # start lets the next ticks continue converging. Else the active-set
+                # solve may finish from the iterate; otherwise the tick falls back.
+                x = np.asarray(solver.solution.x) * sc.D
+                y = np.asarray(solver.solution.y) * Ec
+                prim, dual = self._residuals(self._project(d, x), y, Px, q, Ax, lo, hi)
+                good = prim <= self.ACCEPT_PRIM and dual <= self.ACCEPT_DUAL
+                if good:
+                    status += " (accepted)"
+                elif self.ACTIVE_SET_AFTER:
+                    refined = self._active_set_solve(
+                        np.asarray(solver.solution.x), np.asarray(solver.solution.y),
+                        self.ACTIVE_SET_AFTER, t1)
+                    if refined is not None:
+                        good, status = True, f"solved (active set after ADMM, {refined[2]} iterations)"
+        if refined is not None:
+            xs, ys, k = refined
+            iters += k
+        else:
+            xs, ys = solver.solution.x, solver.solution.y
+        x = np.asarray(xs) * sc.D
+        y = np.asarray(ys) * Ec
+        z = self._project(d, x)
+        self.last_status = status
         # All finite, and none absurdly large, in one reduction (NaN and inf propagate).
         ok = bool(good) and math.isfinite(z @ z)
         if ok:
             self._prev = (d.t, z, y, d.slot_step)    # (the builder's array, never written)
         else:
             self._prev = None                    # cold start next time (OSQP keeps its iterate)
-        tm.update(warm=t1 - t0, update=t2 - t1, osqp_solve=t3 - t2,
+        tm.update(warm=t1 - t0, active_set=ta - t1, update=t2 - ta, osqp_solve=t3 - t2,
                   project=time.perf_counter() - t3)
         return z, ok, status, iters
 

@@ -143,6 +143,12 @@ def test_time_limited_solves_never_leave_a_bad_command(monkeypatch):
     assert limited > 0
 
 
+def _admm_only(monkeypatch):
+    """The ADMM path alone: no active-set solves (the warm ticks' first solver)."""
+    monkeypatch.setattr(SparseDcmMpc, "ACTIVE_SET_ITERS", 0)
+    monkeypatch.setattr(SparseDcmMpc, "ACTIVE_SET_AFTER", 0)
+
+
 def test_active_row_scaling_speeds_up_the_hard_ticks(comparison, monkeypatch):
     """After a near-limit push (650 N backward, cop+steps+cmp) the support bounds bind over
     many samples and ADMM crawls. Scaling the active inequality rows (a larger rho where
@@ -151,6 +157,7 @@ def test_active_row_scaling_speeds_up_the_hard_ticks(comparison, monkeypatch):
     from drake_dcm.bench import record_states
     s = dc.replace(comparison, push=dc.replace(comparison.push, force=[-650.0, 0.0]),
                    mpc=dc.replace(comparison.mpc, horizon_samples=100))
+    _admm_only(monkeypatch)
     monkeypatch.setattr(SparseDcmMpc, "ACTIVE_ROW_SCALE", 1.0)
     times, states = record_states(s)
     sel = (times >= 1.1) & (times < 2.1)
@@ -175,6 +182,7 @@ def test_admm_phases_continue_one_run(monkeypatch):
     s = configure(load_scenario("paper_comparison"), 30, 3)
     s.push.force = [0.0, 0.0]
     times, states = record_states(s)
+    _admm_only(monkeypatch)
     monkeypatch.setattr(SparseDcmMpc, "OSQP_SETTINGS", {"adaptive_rho": False})
     outs = {}
     for name, schedule in (("one", ((150, 5, 1.6),)), ("split", ((5, 5, 1.6), (None, 5, 1.6)))):

@@ -130,10 +130,10 @@ def test_early_capture_stop_gives_the_full_run_verdict(scenario):
     """The sweep's lean run stops once the DCM is inside the final support polygon; on
     cases at the edge of recovery it must give the verdict of the run to the end."""
     from drake_dcm.diagrams.lipm import run_lipm_verdict
-    # cop 245 N toward the stance side falls at 3.83 s, after the first capture check
-    # (3.3 s): the rule must not call it captured
+    # cop+steps+cmp 640 N forward falls at 3.48 s, after the first capture check (at the
+    # last touchdown, 3.2 s): the rule must not call it captured
     cases = [("cop+steps+cmp", "fwd", 600.0), ("cop+steps+cmp", "fwd", 700.0),
-             ("cop", "left", 240.0), ("cop+cmp", "right", 350.0), ("cop", "right", 245.0)]
+             ("cop", "left", 240.0), ("cop+cmp", "right", 350.0), ("cop+steps+cmp", "fwd", 640.0)]
     early_stops, falls = 0, 0
     for mode, d, f in cases:
         sc = sw.case_scenario(scenario, sw.Case(mode, d, scenario.push.start, f))

@@ -1,0 +1,139 @@
+"""Active-set refinement of a QP iterate: how the MPC finishes the ticks ADMM finds hard.
+
+    min 1/2 z'Pz + q'z   s.t.   l <= Az <= u
+
+From an iterate (z, y) guess the rows that hold at a bound: the equality rows, and,
+by OSQP's polishing rule, a lower bound where z_i - l_i < -y_i and an upper one
+where u_i - z_i < y_i (with z = Az). Solve the QP with those rows as equalities and
+the others dropped, exactly: one LDL' factorisation of its KKT matrix. Then update
+the guess by the primal-dual active-set rule (Hintermueller, Ito & Kunisch 2002,
+SIAM J. Optim. 13(3)): a dropped row the solution violates enters at the violated
+bound, a kept row whose multiplier has the wrong sign leaves. When neither happens
+the KKT conditions hold and the solution is the QP's, to round-off.
+
+The KKT matrix has one sparsity pattern for every guess,
+
+    [P + sigma I    A' ]
+    [A             -D  ],   D_i = delta on the kept rows, 1 / delta on the others,
+
+so its fill-reducing ordering and symbolic analysis are done once, and an iteration
+is a numeric refactorisation with qdldl (the factorisation OSQP itself uses) and a
+few solves: the dropped rows get multipliers of order delta * |a_i z|, set to zero,
+and iterative refinement against the exact system removes the regularisation.
+"""
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import qdldl
+import scipy.sparse as sp
+
+
+def _csc_from_entries(rows, cols, shape):
+    """A CSC pattern from (row, col) entries and, per entry, its position in the data
+    array (duplicates share one)."""
+    K = sp.csc_matrix((np.ones(rows.size), (rows, cols)), shape=shape)
+    K.sum_duplicates()
+    K.sort_indices()
+    nr = shape[0]
+    key = cols.astype(np.int64) * nr + rows
+    kkey = np.repeat(np.arange(shape[1]), np.diff(K.indptr)).astype(np.int64) * nr + K.indices
+    return K, np.searchsorted(kkey, key)
+
+
+class ActiveSetQP:
+    """For one fixed pattern of P (upper triangle, CSC) and A (CSC)."""
+
+    SIGMA = 1e-9      # primal regularisation
+    DELTA = 1e-9      # dual regularisation of the kept rows; its inverse on the dropped ones
+    REFINE = 1        # iterative-refinement steps per factorisation
+
+    def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix):
+        n, m = A.shape[1], A.shape[0]
+        self.n, self.m = n, m
+        P, A = sp.csc_matrix(P), sp.csc_matrix(A)
+        pr, pc = P.indices, np.repeat(np.arange(n), np.diff(P.indptr))
+        ar, ac = A.indices, np.repeat(np.arange(n), np.diff(A.indptr))
+        nP, nA = pr.size, ar.size
+        diag = np.arange(n + m)
+        # The regularised KKT matrix, upper triangle (what is factorised): P, the sigma
+        # diagonal, A' (column n + i holds row i of A), the -D diagonal.
+        K, pos = _csc_from_entries(np.concatenate([pr, diag[:n], ac, diag[n:]]),
+                                   np.concatenate([pc, diag[:n], n + ar, diag[n:]]), (n + m, n + m))
+        self.K = K
+        self._posP, self._posA = pos[:nP], pos[nP + n:nP + n + nA]
+        self._posD = pos[nP + n + nA:]
+        self._base = np.zeros(K.nnz)
+        self._base[pos[nP:nP + n]] = self.SIGMA
+        # The exact KKT matrix, both triangles (for residuals: one product gives
+        # P z + A'y and A z): its entries as indices into [P data, A data].
+        off = pr != pc
+        K0, pos0 = _csc_from_entries(
+            np.concatenate([pr, pc[off], ac, n + ar]), np.concatenate([pc, pr[off], n + ar, ac]),
+            (n + m, n + m))
+        self._src0 = np.empty(K0.nnz, dtype=np.int64)
+        self._src0[pos0] = np.concatenate([np.arange(nP), np.flatnonzero(off),
+                                           nP + np.arange(nA), nP + np.arange(nA)])
+        self.K0 = K0
+        self._A = sp.csc_matrix((np.zeros(nA), A.indices, A.indptr), shape=(m, n))
+        self._solver = None
+
+    def _factor(self, Px, Ax, d):
+        data = self._base.copy()
+        data[self._posP] += Px
+        data[self._posA] = Ax
+        data[self._posD] = -d
+        self.K.data = data
+        if self._solver is None:
+            self._solver = qdldl.Solver(self.K, upper=True)
+        else:
+            self._solver.update(self.K, upper=True)
+
+    def solve(self, Px, q, Ax, lo, hi, z, y, max_iter: int = 6, tol: float = 1e-7,
+              deadline: float | None = None):
+        """(z, y, iterations, ok): the solution from the iterate (z, y) (OSQP's sign
+        convention: y > 0 at an upper bound). ``ok``: the KKT conditions hold to ``tol``
+        (no violated row, no wrong-signed multiplier, stationarity, the kept rows at
+        their bounds) within ``max_iter`` factorisations and, if given, before the
+        ``time.perf_counter()`` ``deadline``."""
+        n = self.n
+        K0 = self.K0
+        K0.data = np.concatenate([Px, Ax])[self._src0]
+        eq = lo == hi
+        A = self._A
+        A.data = Ax
+        Az = A @ z
+        low = (Az - lo < -y) & ~eq
+        upp = (hi - Az < y) & ~eq & ~low
+        rhs = np.empty(n + self.m)
+        rhs[:n] = -q
+        zs, ys = z, y
+        for it in range(1, max_iter + 1):
+            if deadline is not None and time.perf_counter() >= deadline:
+                return zs, ys, it - 1, False
+            keep = eq | low | upp
+            drop = ~keep
+            b = np.where(upp, hi, lo)
+            rhs[n:] = np.where(keep, b, 0.0)
+            self._factor(Px, Ax, np.where(keep, self.DELTA, 1.0 / self.DELTA))
+            s = self._solver.solve(rhs)
+            for _ in range(self.REFINE + 1):
+                s[n:][drop] = 0.0            # the dropped rows' multipliers are zero
+                r = K0 @ s                   # [P z + A'y, A z]
+                if _ == self.REFINE:
+                    break
+                r = rhs - r
+                r[n:][drop] = 0.0
+                s += self._solver.solve(r)
+            zs, ys, Az = s[:n], s[n:], r[n:]
+            enter_lo = drop & (Az < lo - tol)
+            enter_hi = drop & (Az > hi + tol)
+            leave = (low & (ys > tol)) | (upp & (ys < -tol))
+            if not (enter_lo.any() or enter_hi.any() or leave.any()):
+                stat = np.abs(r[:n] + q).max()
+                gap = np.abs(np.where(keep, Az - b, 0.0)).max()
+                return zs, ys, it, bool(stat <= tol and gap <= tol)
+            low = (low & ~leave) | enter_lo
+            upp = (upp & ~leave) | enter_hi
+        return zs, ys, max_iter, False
