@@ -66,25 +66,24 @@ class ActiveSetQP:
         self._posD = pos[nP + n + nA:]
         self._base = np.zeros(K.nnz)
         self._base[pos[nP:nP + n]] = self.SIGMA
-        # The exact KKT matrix, both triangles (for residuals: one product gives
-        # P z + A'y and A z): its entries as indices into [P data, A data].
-        off = pr != pc
-        K0, pos0 = _csc_from_entries(
-            np.concatenate([pr, pc[off], ac, n + ar]), np.concatenate([pc, pr[off], n + ar, ac]),
-            (n + m, n + m))
-        self._src0 = np.empty(K0.nnz, dtype=np.int64)
-        self._src0[pos0] = np.concatenate([np.arange(nP), np.flatnonzero(off),
-                                           nP + np.arange(nA), nP + np.arange(nA)])
-        self.K0 = K0
+        # K' in CSR shares K's arrays: K s + K' s + w s is then the exact KKT matrix's
+        # product, [P z + A'y, A z], with w = [-diag(P) - 2 sigma, 2 d] taking out the
+        # diagonal counted twice and the regularisation.
+        self._KT = sp.csr_matrix((K.data, K.indices, K.indptr), shape=K.shape)
+        self._posS = pos[nP:nP + n]                 # K's top diagonal: diag(P) + sigma
+        self._w = np.empty(n + m)
         self._A = sp.csc_matrix((np.zeros(nA), A.indices, A.indptr), shape=(m, n))
         self._solver = None
 
     def _factor(self, Px, Ax, d):
-        data = self._base.copy()
+        data = self.K.data          # (shared with the CSR transpose: written in place)
+        data[:] = self._base
         data[self._posP] += Px
         data[self._posA] = Ax
         data[self._posD] = -d
-        self.K.data = data
+        n, w = self.n, self._w
+        np.subtract(-self.SIGMA, data[self._posS], out=w[:n])
+        w[n:] = 2.0 * d
         if self._solver is None:
             self._solver = qdldl.Solver(self.K, upper=True)
         else:
@@ -97,9 +96,7 @@ class ActiveSetQP:
         (no violated row, no wrong-signed multiplier, stationarity, the kept rows at
         their bounds) within ``max_iter`` factorisations and, if given, before the
         ``time.perf_counter()`` ``deadline``."""
-        n = self.n
-        K0 = self.K0
-        K0.data = np.concatenate([Px, Ax])[self._src0]
+        n, K, KT, w = self.n, self.K, self._KT, self._w
         eq = lo == hi
         A = self._A
         A.data = Ax
@@ -120,7 +117,7 @@ class ActiveSetQP:
             s = self._solver.solve(rhs)
             for _ in range(self.REFINE + 1):
                 s[n:][drop] = 0.0            # the dropped rows' multipliers are zero
-                r = K0 @ s                   # [P z + A'y, A z]
+                r = K @ s + KT @ s + w * s   # [P z + A'y, A z]
                 if _ == self.REFINE:
                     break
                 r = rhs - r

@@ -42,7 +42,17 @@ its fixed pattern too (:class:`FixedCost`). Each tick only replaces the values,
 the linear cost and the bounds.
 
 Backends (``SparseDcmMpc(..., backend=)``):
-    "osqp"   (default) one persistent OSQP workspace (the ``osqp`` package): set up
+    "osqp"   (default) a warm tick (every tick after the first good one) is solved
+             first by the primal-dual active-set method of :mod:`drake_dcm.active_set`
+             from the previous solution shifted in time (below): the rows that held
+             at a bound there are guessed to hold now, the equality-constrained QP on
+             them is solved exactly by one factorisation of the KKT matrix, and the
+             guess is corrected until the KKT conditions hold (usually at once:
+             ~0.5 ms at N = 100, against ~0.6 ms for OSQP's refactorisation and nine
+             ADMM iterations, and a few factorisations where ADMM would crawl after
+             a near-limit push). Its solutions are exact to round-off. Only a tick it
+             cannot certify within ACTIVE_SET_ITERS factorisations goes to OSQP.
+             OSQP: one persistent workspace (the ``osqp`` package): set up
              and factorised once; per tick ``update(q, l, u, Px, Ax)`` (a numeric
              refactorisation, no symbolic analysis) and an explicit warm start
              from the previous primal/dual solution, shifted in time by one tick
@@ -58,6 +68,8 @@ Backends (``SparseDcmMpc(..., backend=)``):
              active by ACTIVE_ROW_SCALE (3): a rho 9 times larger where the
              support bounds and budgets bind, which OSQP's single rho cannot give
              (measured after a 650 N push: capped ticks 52 -> 34, fallbacks 4 -> 0).
+             An iterate ADMM leaves unacceptable at its cap gets a second
+             active-set solve from there (ACTIVE_SET_AFTER) before the tick falls back.
     "drake"  the MathematicalProgram solved with Drake's OsqpSolver each tick (the
              original path; converts the program every call, dense Hessian: for
              tests only).
@@ -570,7 +582,7 @@ class SparseDcmMpc:
     # refinement step (~0.3 ms at N = 100) is less than OSQP's refactorisation and nine
     # ADMM iterations (~0.6 ms); after near-limit pushes, where ADMM ran to its cap on
     # up to 69 ticks of a run with mm-level errors, the method converges in a few.
-    ACTIVE_SET_ITERS = 6
+    ACTIVE_SET_ITERS = 10
     ACTIVE_SET_AFTER = 12
 
     def __init__(self, N: int, m: int, Tk: np.ndarray, weights, mg: float, eps: float = 1e-5,
@@ -616,6 +628,7 @@ class SparseDcmMpc:
         self._shift_cache = {}
         self.timing = {}             # s, per phase of the last solve
         self._active = None          # the ActiveSetQP, made on first use
+        self._last_iterate = None    # OSQP's last (x, y), scaled
         self.last_status = None      # how the last tick was solved
 
     # ------------------------------------------------------------ description
@@ -696,6 +709,22 @@ class SparseDcmMpc:
         out.update(self.OSQP_SETTINGS)
         return out
 
+    def solver_handles(self) -> list:
+        """The objects a copy of this MPC's state shares instead of copying: the solver
+        workspaces (OSQP's, the active-set factorisation) and the program. Everything
+        else they hold is rewritten before each use, except OSQP's rho (its adaptation
+        persists across ticks): see :meth:`solver_state` / :meth:`set_solver_state`."""
+        return [self.workspace, getattr(self, "last_info", None), self._active, self.prog,
+                self.z, self.solver, self.options, self.constraint, self.quadratic,
+                self.scaling, self._shift_cache]
+
+    def solver_state(self):
+        return None if self.workspace is None else float(self.workspace._solver.get_settings().rho)
+
+    def set_solver_state(self, rho) -> None:
+        if rho is not None and self.solver_state() != rho:
+            self.workspace._solver.update_rho(rho)
+
     def _active_set_solve(self, z0, y0, max_iter: int, t_start: float):
         """The active-set solve of this tick's scaled QP from (z0, y0): (z, y, iterations)
         when it meets the KKT conditions within ``max_iter`` factorisations (and, in real
@@ -769,10 +798,15 @@ class SparseDcmMpc:
             if warm:
                 solver.warm_start(x0 * sc.Dinv, y0 * cE)
             else:
-                # A cold start (first tick, after a failure) has no earlier iterate to refine
-                # over the next ticks: solve it tighter, so that it is as exact as the warm ones.
+                # A cold start (first tick, after a failure) has no earlier solution to
+                # refine over the next ticks: solve it tighter, so that it is as exact as
+                # the warm ones. After a failure ADMM restarts from its last iterate, given
+                # explicitly, so that the tick depends on this object's state only.
+                if self._last_iterate is not None:
+                    solver.warm_start(*self._last_iterate)
                 ws.update_settings(eps_abs=self.eps * self.COLD_EPS, eps_rel=self.eps * self.COLD_EPS)
             iters = self._run(ws, t1)
+            self._last_iterate = (np.array(solver.solution.x), np.array(solver.solution.y))
             if not warm:
                 ws.update_settings(eps_abs=self.eps, eps_rel=self.eps)
         t3 = time.perf_counter()
@@ -817,7 +851,7 @@ class SparseDcmMpc:
         if ok:
             self._prev = (d.t, z, y, d.slot_step)    # (the builder's array, never written)
         else:
-            self._prev = None                    # cold start next time (OSQP keeps its iterate)
+            self._prev = None                    # cold start next time
         tm.update(warm=t1 - t0, active_set=ta - t1, update=t2 - ta, osqp_solve=t3 - t2,
                   project=time.perf_counter() - t3)
         return z, ok, status, iters
@@ -834,6 +868,10 @@ class SparseDcmMpc:
         tick's OSQP work began (TIME_LIMIT covers all the phases)."""
         solver, st = ws._solver, ws.settings
         S = _osqp.SolverStatus
+        if self.TIME_LIMIT:
+            # what the active-set solve before left of the tick's budget
+            st.time_limit = max(self.TIME_LIMIT - (time.perf_counter() - t_start), 1e-9)
+            solver.update_settings(st)
         solver.solve()
         iters = int(solver.info.iter)
         for i in range(1, len(self.SCHEDULE)):
@@ -848,7 +886,7 @@ class SparseDcmMpc:
             solver.update_settings(st)
             solver.solve()
             iters += int(solver.info.iter)
-        if iters > self._phase(0)[0]:           # back to the first phase for the next tick
+        if iters > self._phase(0)[0] or self.TIME_LIMIT:   # back to the first phase
             st.max_iter, st.check_termination, st.alpha = self._phase(0)
             st.time_limit = float(self.TIME_LIMIT or 1e10)
             solver.update_settings(st)

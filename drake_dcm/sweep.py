@@ -8,9 +8,9 @@ parameters (:mod:`drake_dcm.capturability`) is the yardstick: ratio = found/limi
 
 Simulations run in worker processes (all local cores by default) or on a Dask
 cluster (``--dask ADDRESS``), in jobs of a few cases of one mode and push start.
-Local workers simulate the part before the push once and fork each case from it
-(:class:`drake_dcm.diagrams.lipm.SharedPrefix`, same verdicts); Dask workers are
-multi-threaded, so there each case runs in full. The cases of every finished job
+Each worker (thread) simulates the part before the push once and continues each case
+from a copy of its state (:class:`drake_dcm.diagrams.lipm.SharedPrefix`, same
+verdicts as full runs). The cases of every finished job
 are written to ``--out`` at once (atomically), and ``--resume FILE`` skips the
 cases a file already holds.
 """
@@ -22,6 +22,7 @@ import json
 import math
 import multiprocessing as mp
 import os
+import threading
 import time
 from pathlib import Path
 
@@ -76,18 +77,16 @@ def run_case(s, model: str, case: Case, early_stop: bool = True) -> dict:
                 recovered=bool(recovered), fell_at=fell_at, wall_s=time.perf_counter() - t0)
 
 
-_PREFIX = None      # this process's SharedPrefix, once it is used
+_PREFIX = threading.local()     # each thread's SharedPrefix (Dask workers run jobs in threads)
 
 
 def _lipm_verdict(sc, early_stop: bool) -> dict:
-    """The LIPM verdict. Where forking is safe (a local pool worker, not a Dask one) the
-    cases of one mode and push start share their simulation up to the push."""
-    from .diagrams.lipm import SharedPrefix, can_fork, run_lipm_verdict
-    global _PREFIX
-    if not can_fork():
-        return run_lipm_verdict(sc, early_stop=early_stop)
-    _PREFIX = _PREFIX or SharedPrefix()
-    return _PREFIX.verdict(sc, early_stop)
+    """The LIPM verdict; the cases of one mode and push start share their simulation up
+    to the push."""
+    from .diagrams.lipm import SharedPrefix
+    if not hasattr(_PREFIX, "shared"):
+        _PREFIX.shared = SharedPrefix()
+    return _PREFIX.shared.verdict(sc, early_stop)
 
 
 def run_job(s, model: str, cases: list[Case], early_stop: bool = True) -> list[dict]:
@@ -113,8 +112,8 @@ def make_jobs(cases: list[Case], chunk: int) -> list[list[Case]]:
 # ------------------------------------------------------------------ runners
 class LocalRunner:
     def __init__(self, workers: int):
-        # One BLAS / OpenMP thread per worker: the workers fill the cores already, and a
-        # single-threaded worker may fork (see _lipm_verdict). Spawned workers inherit it.
+        # One BLAS / OpenMP thread per worker: the workers fill the cores already.
+        # Spawned workers inherit it.
         for var in ("OPENBLAS_NUM_THREADS", "OMP_NUM_THREADS", "MKL_NUM_THREADS"):
             os.environ[var] = "1"
         self.pool = cf.ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"))
@@ -375,7 +374,7 @@ def cmd_sweep(args) -> int:
             raise SweepError(f"--workers: must be >= 1, got {args.workers}")
         if args.dask:
             runner = DaskRunner(args.dask)
-        else:    # a worker process even for one: it can fork, this one cannot (tqdm's thread)
+        else:
             runner = LocalRunner(args.workers or os.cpu_count() or 1)
     except (SweepError, ScenarioError) as e:
         raise UserError(str(e))

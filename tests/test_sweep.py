@@ -130,10 +130,11 @@ def test_early_capture_stop_gives_the_full_run_verdict(scenario):
     """The sweep's lean run stops once the DCM is inside the final support polygon; on
     cases at the edge of recovery it must give the verdict of the run to the end."""
     from drake_dcm.diagrams.lipm import run_lipm_verdict
-    # cop+steps+cmp 640 N forward falls at 3.48 s, after the first capture check (at the
-    # last touchdown, 3.2 s): the rule must not call it captured
+    # cop+steps+cmp 380 N toward the stance side falls at 3.55 s, after the first capture
+    # check (at the last touchdown, 3.2 s): the rule must not call it captured. (Such
+    # edge cases change with any change of the MPC's numerics: pick another from a sweep.)
     cases = [("cop+steps+cmp", "fwd", 600.0), ("cop+steps+cmp", "fwd", 700.0),
-             ("cop", "left", 240.0), ("cop+cmp", "right", 350.0), ("cop+steps+cmp", "fwd", 640.0)]
+             ("cop", "left", 240.0), ("cop+cmp", "right", 350.0), ("cop+steps+cmp", "right", 380.0)]
     early_stops, falls = 0, 0
     for mode, d, f in cases:
         sc = sw.case_scenario(scenario, sw.Case(mode, d, scenario.push.start, f))
@@ -146,33 +147,37 @@ def test_early_capture_stop_gives_the_full_run_verdict(scenario):
     assert early_stops >= 2 and falls >= 2
 
 
-def _forked_and_full(s, cases):
-    """In a fresh single-threaded worker: each case through SharedPrefix (forked from one
-    pre-push simulation per mode) and as a full run."""
-    from drake_dcm.diagrams.lipm import SharedPrefix, can_fork, run_lipm_verdict
-    assert can_fork()
+def _restored_and_full(s, cases):
+    """Each case through one SharedPrefix (continued from a copy of the pre-push state)
+    and as a full run; and the MPC failures of the restored runs."""
+    from drake_dcm.diagrams.lipm import SharedPrefix, run_lipm_verdict
     prefix = SharedPrefix()
-    out = []
+    pairs, failures = [], 0
     for c in cases:
         sc = sw.case_scenario(s, c)
-        out.append((prefix.verdict(sc), run_lipm_verdict(sc)))
-    return out
+        pairs.append((prefix.verdict(sc), run_lipm_verdict(sc)))
+        failures += next(reversed(prefix.prefixes.values()))[0].controller.tick.failures
+    for c, (restored, full) in zip(cases, pairs):
+        assert restored == full, (c, restored, full)
+    return pairs, failures
 
 
-def test_prefix_forked_verdicts_equal_full_runs(scenario):
+def test_prefix_restored_verdicts_equal_full_runs(scenario, monkeypatch):
     """Cases around the recovery threshold of a cell (and one that falls late, and one
-    of another mode) give, forked from a shared pre-push simulation, exactly the verdict
-    of their full run: recovered, fell_at, t_end."""
+    of another mode) give, continued from a shared pre-push simulation, exactly the
+    verdict of their full run: recovered, fell_at, t_end. Then again with the active-set
+    solves off and capped ADMM iterates refused, so that ticks fall back and the next
+    ones restart ADMM from its last iterate (state a restored copy must carry too)."""
+    from drake_dcm.mpc import SparseDcmMpc
     st = scenario.push.start
     cases = [sw.Case("cop+steps+cmp", "fwd", st, f) for f in (620.0, 630.0, 635.0, 645.0)]
     cases += [sw.Case("cop+steps+cmp", "back", st, 0.0), sw.Case("cop+steps+cmp", "fwd", st, 0.0),
               sw.Case("cop+steps", "fwd", st, 525.0)]
-    runner = sw.LocalRunner(1)
-    try:
-        pairs = runner.submit(_forked_and_full, scenario, cases).result()
-    finally:
-        runner.close()
-    for c, (forked, full) in zip(cases, pairs):
-        assert forked == full, (c, forked, full)
+    pairs, _ = _restored_and_full(scenario, cases)
     edge = [full for _, full in pairs[:4]]
     assert any(v["recovered"] for v in edge) and any(v["fell_at"] for v in edge)
+    for name, value in (("ACTIVE_SET_ITERS", 0), ("ACTIVE_SET_AFTER", 0), ("ACCEPT_PRIM", 1e-5)):
+        monkeypatch.setattr(SparseDcmMpc, name, value)
+    _, failures = _restored_and_full(scenario, [sw.Case("cop+steps+cmp", "back", st, f)
+                                                for f in (600.0, 500.0, 650.0)])
+    assert failures > 0

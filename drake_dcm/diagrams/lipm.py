@@ -9,15 +9,14 @@ runs that differ only in the push force, simulating their common part once.
 """
 from __future__ import annotations
 
+import copy
 import dataclasses as dc
 import math
-import os
-import pickle
 import time
 
 import numpy as np
 
-from pydrake.systems.analysis import Simulator, SimulatorStatus
+from pydrake.systems.analysis import InitializeParams, Simulator, SimulatorStatus
 from pydrake.systems.framework import DiagramBuilder, EventStatus
 from pydrake.systems.primitives import LogVectorOutput
 
@@ -124,11 +123,29 @@ class _LeanRun:
         self.sim = Simulator(diagram)
         ctx = self.sim.get_mutable_context()
         self.plant, self.plan, self.height = parts["plant"], parts["plan"], parts["height"]
-        self.push = parts["push"]
+        self.push, self.controller = parts["push"], parts["controller"]
         self.pctx = self.plant.GetMyContextFromRoot(ctx)
         self.captured = self.ended = False
         self.sim.set_monitor(self._monitor)
         self.sim.Initialize()
+
+    def snapshot(self):
+        """The run's state now, to continue from later (:meth:`restore`): the context,
+        a copy of the controller's Python state (sharing the solver workspaces, see
+        :meth:`SparseDcmMpc.solver_handles`), OSQP's rho, and the run's own flags."""
+        tick = self.controller.tick
+        memo = {id(o): o for o in [tick.s, tick.plan, tick.height, tick.builder]
+                + tick.mpc.solver_handles() if o is not None}
+        return (self.sim.get_context().Clone(), copy.deepcopy(tick, memo), memo,
+                tick.mpc.solver_state(), (self.next_check, self.captured, self.ended))
+
+    def restore(self, snap) -> None:
+        ctx, tick, memo, solver_state, flags = snap
+        self.sim.get_mutable_context().SetTimeStateAndParametersFrom(ctx)
+        self.controller.tick = copy.deepcopy(tick, dict(memo))
+        self.controller.tick.mpc.set_solver_state(solver_state)
+        self.next_check, self.captured, self.ended = flags
+        self.sim.Initialize(InitializeParams(suppress_initialization_events=True))
 
     def set_force(self, force) -> None:
         ctx = self.sim.get_mutable_context()
@@ -198,26 +215,15 @@ def run_lipm_verdict(s: Scenario, early_stop: bool = True) -> dict:
     return _LeanRun(s, early_stop).verdict()
 
 
-def can_fork() -> bool:
-    """Whether forking this process is safe: POSIX, and a single thread (the child gets
-    only the calling thread, so a lock another one holds -- a BLAS pool's, a Dask
-    worker's event loop's -- would stay locked in it for ever)."""
-    try:
-        return hasattr(os, "fork") and len(os.listdir("/proc/self/task")) == 1
-    except OSError:
-        return False
-
-
 class SharedPrefix:
     """:func:`run_lipm_verdict` for runs that differ only in the push force, exactly.
 
     The force acts from ``push.start`` on and the MPC does not know it, so all such runs
-    are one simulation up to there. It is advanced once, to half a plant step before the
-    push (no plant update has read the force yet); each force's run then continues in
-    a forked child (the OSQP workspace cannot be copied otherwise), which sends its
-    verdict back through a pipe. Only in a process where :func:`can_fork` holds. The
-    last ``keep`` prefixes are kept (a sweep has one per mode and push start), and the
-    verdict of a force already run is reused."""
+    are one simulation up to there. It is advanced once, to before the first plant step
+    that reads the force (:meth:`_LeanRun.before_push`), and its state is kept
+    (:meth:`_LeanRun.snapshot`); each force's run restores it and goes on from there.
+    The last ``keep`` prefixes are kept (a sweep has one per mode and push start), and
+    the verdict of a force already run is reused. Not thread-safe: one per thread."""
 
     def __init__(self, keep: int = 8):
         self.keep = keep
@@ -229,39 +235,16 @@ class SharedPrefix:
         if key not in self.prefixes:
             run = _LeanRun(s, early_stop)
             run.advance(run.before_push())
-            self.prefixes[key] = run, {}
+            # A run that ended before the push (a fall, or captured) is every force's.
+            snap = None if run.ended else run.snapshot()
+            self.prefixes[key] = run, snap, {}
             if len(self.prefixes) > self.keep:
                 del self.prefixes[next(iter(self.prefixes))]
-        run, verdicts = self.prefixes[key] = self.prefixes.pop(key)
+        run, snap, verdicts = self.prefixes[key] = self.prefixes.pop(key)
         force = tuple(float(v) + 0.0 for v in s.push.force)    # + 0.0: -0.0 is 0.0
         if force not in verdicts:
-            # A run that ended before the push (a fall, or captured) is every force's.
-            verdicts[force] = run.verdict() if run.ended else self._fork(run, force)
+            if snap is not None:
+                run.restore(snap)
+                run.set_force(force)
+            verdicts[force] = run.verdict()
         return dict(verdicts[force])
-
-    @staticmethod
-    def _fork(run: _LeanRun, force) -> dict:
-        r, w = os.pipe()
-        pid = os.fork()
-        if pid == 0:                     # the child: finish this run, report, exit
-            try:
-                os.close(r)
-                try:
-                    run.set_force(force)
-                    msg = ("ok", run.verdict())
-                except BaseException as e:
-                    msg = ("error", f"{type(e).__name__}: {e}")
-                with os.fdopen(w, "wb") as fh:
-                    pickle.dump(msg, fh)
-            finally:
-                os._exit(0)          # no atexit handlers, no flushing of the parent's buffers
-        os.close(w)
-        with os.fdopen(r, "rb") as fh:
-            data = fh.read()
-        _, status = os.waitpid(pid, 0)
-        if not data:
-            raise RuntimeError(f"a forked LIPM run died (wait status {status})")
-        kind, v = pickle.loads(data)
-        if kind != "ok":
-            raise RuntimeError(f"a forked LIPM run failed: {v}")
-        return v

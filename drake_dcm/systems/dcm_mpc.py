@@ -15,7 +15,8 @@ Output ports:
     desired_h      (2)  planned upper-body angular momentum (H_x, H_y), N.m.s
     footsteps      (3 n) adjusted footstep plan, [x, y, z] per footstep
     status         (5)  [code (0 ok, 1 solver failed: previous plan used, 2 bad state held),
-                         solve time s, OSQP iterations, solver failures, bad states]
+                         solve time s, solver iterations (active-set factorisations plus
+                         ADMM iterations), solver failures, bad states]
 """
 from __future__ import annotations
 

@@ -166,10 +166,10 @@ class LipmPlant(LeafSystem):
         x = self._xv(ctx).tolist()
         if x[12] > 0.5:
             return
-        landed = self._step(ctx.get_time(), x, self._cop_in.Eval(ctx).tolist(),
-                            self._hdot_in.Eval(ctx).tolist(),
-                            lambda: self._steps_in.Eval(ctx).tolist(),
-                            self._force_in.Eval(ctx).tolist())
+        t = ctx.get_time()
+        landed = self._land_feet(lambda: self._steps_in.Eval(ctx).tolist(), t, x)
+        self._step(t, x, self._cop_in.Eval(ctx).tolist(), self._hdot_in.Eval(ctx).tolist(),
+                   self._force_in.Eval(ctx).tolist(), lambda tt: self._support(tt, x)[1])
         out = dstate.get_mutable_value(self._x)
         if landed:
             out[:] = x
@@ -199,17 +199,29 @@ class LipmPlant(LeafSystem):
         first = round(ctx.get_time() / dt) - 1          # index of the step at T_k
         force = ctx.get_numeric_parameter(self._push).value().tolist()
         zero = [0.0, 0.0, 0.0]
+        # The support polygon changes with the phase and at a touchdown only: per phase
+        # index, until a foot lands.
+        phase_index, edges = self.plan.phase_index, {}
+
+        def support(tt):
+            i = phase_index(tt)
+            e = edges.get(i)
+            if e is None:
+                e = edges[i] = self._support(tt, x)[1]
+            return e
         for j in range(K):
             # the step times as the framework computes periodic event times (i * dt)
             t = float(first + j) * dt
             cmd = held if j == 0 else now
-            self._step(t, x, cmd[0:2], cmd[2:4], lambda c=cmd: c[4:],
-                       force if push_active(t, push.start, push.duration) else zero)
+            if self._land_feet(lambda c=cmd: c[4:], t, x):
+                edges.clear()
+            self._step(t, x, cmd[0:2], cmd[2:4],
+                       force if push_active(t, push.start, push.duration) else zero, support)
             if x[12] > 0.5:
                 break
         dstate.get_mutable_value(self._x)[:] = x
 
-    def _step(self, t, x, cop, hdot, read_steps, force) -> bool:
+    def _step(self, t, x, cop, hdot, force, support) -> None:
         """One exact LIPM step from time t of the held command about the pivot
         c = cmp - F/(m lambda^2), on the state list x in place:
 
@@ -217,12 +229,12 @@ class LipmPlant(LeafSystem):
             xd+ = (x - c) lambda sinh(lambda dt) + xd cosh(lambda dt)
 
         in plain floats (the state is ~26 numbers; per-element numpy calls cost more
-        than the arithmetic). Whether a footstep landed."""
+        than the arithmetic). ``support(t)``: the support polygon's edges at t (with the
+        footsteps due by t latched, :meth:`_land_feet`)."""
         dt, r = self.dt, self.s.robot
-        landed = self._land_feet(read_steps, t, x)
         cx, cy = cop
         if math.isfinite(cx) and math.isfinite(cy):
-            cx, cy = closest_point(self._support(t, x)[1], cx, cy)
+            cx, cy = closest_point(support(t), cx, cy)
         else:
             cx, cy = x[6], x[7]
         # Per-axis CMP rates (eq. 7), clipped to hdot_max, then to what keeps the
@@ -248,7 +260,6 @@ class LipmPlant(LeafSystem):
         x[:12] = [ex + px * ch + vx * sh / lam, ey + py * ch + vy * sh / lam,
                   px * lam * sh + vx * ch, py * lam * sh + vy * ch,
                   *hdot_xy(nx, ny), cx, cy, mx, my, *hdot_xy(rx, ry)]
-        qx, qy = closest_point(self._support(t + dt, x)[1], x[0], x[1])
+        qx, qy = closest_point(support(t + dt), x[0], x[1])
         if math.hypot(x[0] - qx, x[1] - qy) > self.s.sim.fall_com_margin:
             x[12], x[13] = 1.0, t + dt
-        return landed
