@@ -628,7 +628,6 @@ class SparseDcmMpc:
         self._shift_cache = {}
         self.timing = {}             # s, per phase of the last solve
         self._active = None          # the ActiveSetQP, made on first use
-        self._last_iterate = None    # OSQP's last (x, y), scaled
         self.last_status = None      # how the last tick was solved
 
     # ------------------------------------------------------------ description
@@ -798,15 +797,10 @@ class SparseDcmMpc:
             if warm:
                 solver.warm_start(x0 * sc.Dinv, y0 * cE)
             else:
-                # A cold start (first tick, after a failure) has no earlier solution to
-                # refine over the next ticks: solve it tighter, so that it is as exact as
-                # the warm ones. After a failure ADMM restarts from its last iterate, given
-                # explicitly, so that the tick depends on this object's state only.
-                if self._last_iterate is not None:
-                    solver.warm_start(*self._last_iterate)
+                # A cold start (the first tick) has no earlier solution to refine over the
+                # next ticks: solve it tighter, so that it is as exact as the warm ones.
                 ws.update_settings(eps_abs=self.eps * self.COLD_EPS, eps_rel=self.eps * self.COLD_EPS)
             iters = self._run(ws, t1)
-            self._last_iterate = (np.array(solver.solution.x), np.array(solver.solution.y))
             if not warm:
                 ws.update_settings(eps_abs=self.eps, eps_rel=self.eps)
         t3 = time.perf_counter()
@@ -849,9 +843,9 @@ class SparseDcmMpc:
         # All finite, and none absurdly large, in one reduction (NaN and inf propagate).
         ok = bool(good) and math.isfinite(z @ z)
         if ok:
+            # (after a failure the next tick starts from the last good solution, shifted
+            # by the time since: what the fallback commands too)
             self._prev = (d.t, z, y, d.slot_step)    # (the builder's array, never written)
-        else:
-            self._prev = None                    # cold start next time
         tm.update(warm=t1 - t0, active_set=ta - t1, update=t2 - ta, osqp_solve=t3 - t2,
                   project=time.perf_counter() - t3)
         return z, ok, status, iters

@@ -124,6 +124,9 @@ class LocalRunner:
     def as_completed(self, futures):
         return cf.as_completed(futures)
 
+    def wait_any(self, futures):
+        return cf.wait(futures, return_when=cf.FIRST_COMPLETED)[0]
+
     def close(self):
         self.pool.shutdown(cancel_futures=True)
 
@@ -138,6 +141,9 @@ class SerialRunner:
 
     def as_completed(self, futures):
         return iter(futures)
+
+    def wait_any(self, futures):
+        return set(futures)
 
     def close(self):
         pass
@@ -158,6 +164,10 @@ class DaskRunner:
     def as_completed(self, futures):
         from distributed import as_completed
         return as_completed(futures)
+
+    def wait_any(self, futures):
+        from distributed import wait
+        return wait(list(futures), return_when="FIRST_COMPLETED").done
 
     def close(self):
         self.client.close()
@@ -213,6 +223,9 @@ class Sweep:
         self.done: dict[str, dict] = dict(done or {})
         self.progress = progress
         self.early_stop = early_stop
+        self._jobs: dict = {}            # submitted future -> its cases
+        self._running: set[str] = set()  # keys of the cases submitted, not yet done
+        self._pending: dict = {}         # the filler futures not yet done
         self.limits = {}
         for m in modes:
             for dname in directions:
@@ -220,25 +233,47 @@ class Sweep:
                     self.limits[(m, dname, st)] = capturability_limit(
                         self.s, Case(m, dname, st, 0.0))
 
-    def run_all(self, cases: list[Case], desc: str) -> None:
-        todo = [c for c in dict.fromkeys(cases) if c.key not in self.done]
-        if not todo:
-            return
+    # Cases of later rounds kept queued while a round runs, at most (a few: a queued
+    # case delays the next round by its run).
+    FILLER = 2
+
+    def run_all(self, cases: list[Case], desc: str, filler=()) -> None:
+        """Simulate the ``cases`` not done yet; return when they are done. While the last
+        of them run, idle workers take single cases from ``filler`` (cases a later round
+        needs anyway), at most FILLER queued at a time."""
+        todo = [c for c in dict.fromkeys(cases) if c.key not in self.done and c.key not in self._running]
+        wanted = {c.key for c in cases if c.key not in self.done}
         from tqdm import tqdm
         # At least 16 jobs where there are that many cases: a bisection round's cases each
         # go alone, so that the workers finish the round together.
         chunk = max(1, min(JOB_CASES, len(todo) // 16))
-        futures = {self.runner.submit(run_job, self.s, self.model, job, self.early_stop): job
-                   for job in make_jobs(todo, chunk)}
-        bar = tqdm(total=len(todo), desc=desc, disable=not self.progress, leave=False)
+        for job in make_jobs(todo, chunk):
+            self._submit(job, filler=False)
+        spare = (c for c in filler if c.key not in self.done and c.key not in self._running)
+        bar = tqdm(total=len(wanted), desc=desc, disable=not self.progress or not wanted, leave=False)
         try:
-            for fut in self.runner.as_completed(list(futures)):
-                for c, r in zip(futures[fut], fut.result()):
-                    self.done[c.key] = r
-                self.write()
-                bar.update(len(futures[fut]))
+            while wanted & self._running:
+                while sum(self._pending.values()) < self.FILLER:
+                    c = next(spare, None)
+                    if c is None:
+                        break
+                    self._submit([c], filler=True)
+                for fut in self.runner.wait_any(list(self._jobs)):
+                    self._pending.pop(fut, None)
+                    for c, r in zip(self._jobs.pop(fut), fut.result()):
+                        self.done[c.key] = r
+                        self._running.discard(c.key)
+                        bar.update(c.key in wanted)
+                    self.write()
         finally:
             bar.close()
+
+    def _submit(self, job: list[Case], filler: bool) -> None:
+        fut = self.runner.submit(run_job, self.s, self.model, job, self.early_stop)
+        self._jobs[fut] = job
+        self._running.update(c.key for c in job)
+        if filler:
+            self._pending[fut] = 1
 
     def recovered(self, c: Case) -> bool:
         return self.done[c.key]["recovered"]
@@ -259,7 +294,12 @@ class Sweep:
             else:
                 active.append(p)
         while active:
-            self.run_all([Case(*p, ((lo[p] + hi[p]) // 2) * self.tol) for p in active], "bisection")
+            # the grid below each cell's recovered force is needed in any case (lo only
+            # grows): it fills the workers while a round's slowest cases run
+            below = [Case(*p, k * self.tol) for k in range(1, max(lo.values()) + 1)
+                     for p in pairs if k < lo[p]]
+            self.run_all([Case(*p, ((lo[p] + hi[p]) // 2) * self.tol) for p in active], "bisection",
+                         filler=below)
             for p in active:
                 mid = (lo[p] + hi[p]) // 2
                 if self.recovered(Case(*p, mid * self.tol)):
