@@ -584,6 +584,13 @@ class SparseDcmMpc:
     # up to 69 ticks of a run with mm-level errors, the method converges in a few.
     ACTIVE_SET_ITERS = 10
     ACTIVE_SET_AFTER = 12
+    # ADMM's cap on the ticks after a failed one. A run of failures is mostly a fall,
+    # where the QPs are typically infeasible and every part of a tick runs to its limit
+    # (~11 ms a tick); the active-set solves keep their limits, because on near-limit
+    # backward pushes they are what ends such runs (measured: with 6 factorisations
+    # after ADMM instead of 12, 800-810 N backward in cop+steps+cmp fell). 50 gave the
+    # same verdicts on those edge cases, 8 % less time on six falling ones.
+    STREAK_ITER = 50
 
     def __init__(self, N: int, m: int, Tk: np.ndarray, weights, mg: float, eps: float = 1e-5,
                  backend: str = "osqp", max_iter: int = 150, shift_warm_start: bool = True,
@@ -628,6 +635,7 @@ class SparseDcmMpc:
         self._shift_cache = {}
         self.timing = {}             # s, per phase of the last solve
         self._active = None          # the ActiveSetQP, made on first use
+        self._streak = 0             # ticks failed in a row
         self.last_status = None      # how the last tick was solved
 
     # ------------------------------------------------------------ description
@@ -842,6 +850,7 @@ class SparseDcmMpc:
         self.last_status = status
         # All finite, and none absurdly large, in one reduction (NaN and inf propagate).
         ok = bool(good) and math.isfinite(z @ z)
+        self._streak = 0 if ok else self._streak + 1
         if ok:
             # (after a failure the next tick starts from the last good solution, shifted
             # by the time since: what the fallback commands too)
@@ -850,11 +859,15 @@ class SparseDcmMpc:
                   project=time.perf_counter() - t3)
         return z, ok, status, iters
 
+    def _cap(self) -> int:
+        """ADMM's iteration cap this tick: max_iter, or STREAK_ITER after a failed tick."""
+        return self.max_iter if self._streak == 0 else min(self.max_iter, self.STREAK_ITER)
+
     def _phase(self, i: int, done: int = 0):
         """(max_iter, check_termination, alpha) of SCHEDULE's phase i, ``done``
         iterations into the tick."""
         n, check, alpha = self.SCHEDULE[i]
-        rest = self.max_iter - done
+        rest = self._cap() - done
         return (rest if n is None else min(n, rest)), check, alpha
 
     def _run(self, ws, t_start: float) -> int:
@@ -870,7 +883,7 @@ class SparseDcmMpc:
         iters = int(solver.info.iter)
         for i in range(1, len(self.SCHEDULE)):
             limit = self.TIME_LIMIT - (time.perf_counter() - t_start) if self.TIME_LIMIT else 1e10
-            if (iters >= self.max_iter or limit <= 0 or solver.info.status_val not in
+            if (iters >= self._cap() or limit <= 0 or solver.info.status_val not in
                     (S.OSQP_MAX_ITER_REACHED, S.OSQP_SOLVED_INACCURATE)):
                 break
             # OSQP starts every solve from its last iterate (warm_starting), so this
