@@ -78,3 +78,15 @@ def test_one_pattern_many_qps():
         q2 = -(Pf @ x2) - A2.T @ y2
         z, yz, _, ok = qp.solve(Pu2.data, q2, A2.data, lo2, hi2, x2 * 0.0, y2 * 0.0, max_iter=10)
         assert ok and np.abs(z - x2).max() < 1e-8 and np.abs(yz - y2).max() < 1e-7
+
+
+def test_certificate_catches_an_inaccurate_solve(monkeypatch):
+    """The KKT certificate checks stationarity and the kept rows, not only the active-set
+    rule: a solve made inaccurate (large regularisation, no refinement) is not ok."""
+    Pu, q, A, lo, hi, x, y = _known_qp(seed=5)
+    monkeypatch.setattr(ActiveSetQP, "REFINE", 0)
+    monkeypatch.setattr(ActiveSetQP, "DELTA", 1e-2)
+    qp = ActiveSetQP(Pu, A)
+    z, _, _, ok = qp.solve(Pu.data, q, A.data, lo, hi, x, y, max_iter=5)
+    assert np.abs(z - x).max() > 1e-6          # the regularised solve is off ...
+    assert not ok                              # ... and says so
