@@ -1,4 +1,4 @@
-"""Active-set refinement of a QP iterate: how the MPC finishes the ticks ADMM finds hard.
+"""A primal-dual active-set QP solve from a guess: how the MPC solves its warm ticks.
 
     min 1/2 z'Pz + q'z   s.t.   l <= Az <= u
 
@@ -9,7 +9,9 @@ the others dropped, exactly: one LDL' factorisation of its KKT matrix. Then upda
 the guess by the primal-dual active-set rule (Hintermueller, Ito & Kunisch 2002,
 SIAM J. Optim. 13(3)): a dropped row the solution violates enters at the violated
 bound, a kept row whose multiplier has the wrong sign leaves. When neither happens
-the KKT conditions hold and the solution is the QP's, to round-off.
+the KKT conditions hold and the solution is the QP's, to round-off (checked: the
+stationarity and kept-row residuals too). The MPC's guess is the previous tick's
+solution shifted in time, which is right on most ticks (see SparseDcmMpc).
 
 The KKT matrix has one sparsity pattern for every guess,
 
@@ -17,9 +19,9 @@ The KKT matrix has one sparsity pattern for every guess,
     [A             -D  ],   D_i = delta on the kept rows, 1 / delta on the others,
 
 so its fill-reducing ordering and symbolic analysis are done once, and an iteration
-is a numeric refactorisation with qdldl (the factorisation OSQP itself uses) and a
-few solves: the dropped rows get multipliers of order delta * |a_i z|, set to zero,
-and iterative refinement against the exact system removes the regularisation.
+is a numeric refactorisation with qdldl (the factorisation OSQP itself uses) and two
+solves: the dropped rows get multipliers of order delta * |a_i z|, set to zero, and a
+step of iterative refinement against the exact system removes the regularisation.
 """
 from __future__ import annotations
 
