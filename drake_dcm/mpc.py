@@ -720,7 +720,8 @@ class SparseDcmMpc:
         """The objects a copy of this MPC's state shares instead of copying: the solver
         workspaces (OSQP's, the active-set factorisation) and the program. Everything
         else they hold is rewritten before each use, except OSQP's rho (its adaptation
-        persists across ticks): see :meth:`solver_state` / :meth:`set_solver_state`."""
+        persists across ticks): see :meth:`solver_state` / :meth:`set_solver_state`.
+        (And OSQP's iterate on a cold tick: only while no tick has been solved yet.)"""
         return [self.workspace, getattr(self, "last_info", None), self._active, self.prog,
                 self.z, self.solver, self.options, self.constraint, self.quadratic,
                 self.scaling, self._shift_cache]
