@@ -577,11 +577,12 @@ class SparseDcmMpc:
     # does not meet the KKT conditions does ADMM (SCHEDULE) solve the tick, from the same
     # warm start, and an iterate ADMM leaves unacceptable at its cap gets a second
     # active-set solve (at most ACTIVE_SET_AFTER). 0: off. Measured on six cases of the
-    # sweep (sweep-case MPC time 1.80 -> 1.16 s): from the warm start the active set
+    # sweep (sweep-case MPC time 1.80 -> 1.11 s): from the warm start the active set
     # is right, or one or two rows off, on most ticks, and one factorisation with a
     # refinement step (~0.3 ms at N = 100) is less than OSQP's refactorisation and nine
     # ADMM iterations (~0.6 ms); after near-limit pushes, where ADMM ran to its cap on
-    # up to 69 ticks of a run with mm-level errors, the method converges in a few.
+    # up to 38 ticks of a run with mm-level errors, the method converges in a few
+    # (10 rather than 6 factorisations: no ADMM tick left on a 700 N backward run).
     ACTIVE_SET_ITERS = 10
     ACTIVE_SET_AFTER = 12
     # ADMM's cap on the ticks after a failed one. A run of failures is mostly a fall,
