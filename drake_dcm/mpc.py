@@ -638,6 +638,7 @@ class SparseDcmMpc:
         self._active = None          # the ActiveSetQP, made on first use
         self._streak = 0             # ticks failed in a row
         self.last_status = None      # how the last tick was solved
+        self.last_info = None        # OSQP's info of the last tick that ran ADMM
 
     # ------------------------------------------------------------ description
     def program_matrices(self):
@@ -723,7 +724,7 @@ class SparseDcmMpc:
         else they hold is rewritten before each use, except OSQP's rho (its adaptation
         persists across ticks): see :meth:`solver_state` / :meth:`set_solver_state`.
         (And OSQP's iterate on a cold tick: only while no tick has been solved yet.)"""
-        return [self.workspace, getattr(self, "last_info", None), self._active, self.prog,
+        return [self.workspace, self.last_info, self._active, self.prog,
                 self.z, self.solver, self.options, self.constraint, self.quadratic,
                 self.scaling, self._shift_cache]
 
@@ -734,14 +735,14 @@ class SparseDcmMpc:
         if rho is not None and self.solver_state() != rho:
             self.workspace._solver.update_rho(rho)
 
-    def _active_set_solve(self, z0, y0, max_iter: int, t_start: float):
-        """The active-set solve of this tick's scaled QP from (z0, y0): (z, y, iterations)
+    def _active_set_solve(self, qp, z0, y0, max_iter: int, t_start: float):
+        """The active-set solve of the scaled QP ``qp`` from (z0, y0): (z, y, iterations)
         when it meets the KKT conditions within ``max_iter`` factorisations (and, in real
         time, before TIME_LIMIT from ``t_start``), else None."""
         if self._active is None:
             self._active = ActiveSetQP(self.cost.matrix(self.cost._v), self.rows.matrix(self.rows._v))
         deadline = t_start + self.TIME_LIMIT if self.TIME_LIMIT else None
-        zs, ys, k, ok = self._active.solve(*self._scaled, z0, y0, max_iter=max_iter,
+        zs, ys, k, ok = self._active.solve(*qp, z0, y0, max_iter=max_iter,
                                            deadline=deadline)
         return (zs, ys, k) if ok and math.isfinite(zs @ zs) else None
 
@@ -790,17 +791,17 @@ class SparseDcmMpc:
             E, fA, cE, Ec = self._row_scaled
         else:
             fA, cE, Ec = sc.fA, sc.cE, sc.Ec
-        # this tick's QP as OSQP has it (scaled)
-        self._scaled = (Px * sc.fP, q * sc.Dc, Ax * fA, np.maximum(lo, -self.LOOSE) * E,
-                        np.minimum(hi, self.LOOSE) * E)
+        # this tick's QP as OSQP has it (scaled): P_x, q, A_x, l, u
+        qp = (Px * sc.fP, q * sc.Dc, Ax * fA, np.maximum(lo, -self.LOOSE) * E,
+              np.minimum(hi, self.LOOSE) * E)
         refined, iters = None, 0
         if warm and self.ACTIVE_SET_ITERS:
-            refined = self._active_set_solve(x0 * sc.Dinv, y0 * cE, self.ACTIVE_SET_ITERS, t1)
+            refined = self._active_set_solve(qp, x0 * sc.Dinv, y0 * cE, self.ACTIVE_SET_ITERS, t1)
         ta = t2 = time.perf_counter()
         if refined is None:
             ws = self.workspace
             if not fresh:            # (the set-up has this tick's data, unscaled rows)
-                Pxs, qs, Axs, ls, us = self._scaled
+                Pxs, qs, Axs, ls, us = qp
                 solver.update_data_vec(q=qs, l=ls, u=us)
                 solver.update_data_mat(P_x=Pxs, P_i=None, A_x=Axs, A_i=None)
             t2 = time.perf_counter()
@@ -822,7 +823,6 @@ class SparseDcmMpc:
             self.last_info = info
             status = str(info.status)
             good = info.status_val == S.OSQP_SOLVED
-            refined = None
             if info.status_val in (S.OSQP_SOLVED_INACCURATE, S.OSQP_MAX_ITER_REACHED,
                                    S.OSQP_TIME_LIMIT_REACHED):
                 # Real-time iteration cap: accept the iterate only when it is primal
@@ -837,7 +837,7 @@ class SparseDcmMpc:
                     status += " (accepted)"
                 elif self.ACTIVE_SET_AFTER:
                     refined = self._active_set_solve(
-                        np.asarray(solver.solution.x), np.asarray(solver.solution.y),
+                        qp, np.asarray(solver.solution.x), np.asarray(solver.solution.y),
                         self.ACTIVE_SET_AFTER, t1)
                     if refined is not None:
                         good, status = True, f"solved (active set after ADMM, {refined[2]} iterations)"

@@ -225,7 +225,7 @@ class Sweep:
         self.early_stop = early_stop
         self._jobs: dict = {}            # submitted future -> its cases
         self._running: set[str] = set()  # keys of the cases submitted, not yet done
-        self._pending: dict = {}         # the filler futures not yet done
+        self._fillers: set = set()       # the filler futures not yet done
         self.limits = {}
         for m in modes:
             for dname in directions:
@@ -253,13 +253,13 @@ class Sweep:
         bar = tqdm(total=len(wanted), desc=desc, disable=not self.progress or not wanted, leave=False)
         try:
             while wanted & self._running:
-                while sum(self._pending.values()) < self.FILLER:
+                while len(self._fillers) < self.FILLER:
                     c = next(spare, None)
                     if c is None:
                         break
                     self._submit([c], filler=True)
                 for fut in self.runner.wait_any(list(self._jobs)):
-                    self._pending.pop(fut, None)
+                    self._fillers.discard(fut)
                     for c, r in zip(self._jobs.pop(fut), fut.result()):
                         self.done[c.key] = r
                         self._running.discard(c.key)
@@ -273,7 +273,7 @@ class Sweep:
         self._jobs[fut] = job
         self._running.update(c.key for c in job)
         if filler:
-            self._pending[fut] = 1
+            self._fillers.add(fut)
 
     def recovered(self, c: Case) -> bool:
         return self.done[c.key]["recovered"]

@@ -46,7 +46,7 @@ from ..dynamics import cmp_rates_xy, hdot_xy
 from ..gait import FootstepPlan, closest_point, polygon_edges
 from ..height import HeightPlan
 from ..scenario import Scenario
-from .push import _force3, push_active
+from .push import force3, push_active
 
 COM, VEL, HM, COP_, CMP_, HD_, FELL = (slice(0, 2), slice(2, 4), slice(4, 6), slice(6, 8),
                                        slice(8, 10), slice(10, 12), slice(12, 14))
@@ -81,7 +81,7 @@ class LipmPlant(LeafSystem):
         else:
             # the command of the last event: cop (2), hdot (2), footsteps (3 n)
             self._held = self.DeclareDiscreteState(4 + 3 * plan.n_steps)
-            self._push = self.DeclareNumericParameter(BasicVector(_force3(s.push.force)))
+            self._push = self.DeclareNumericParameter(BasicVector(force3(s.push.force)))
             self.DeclareInitializationDiscreteUpdateEvent(self._hold_command)
             self.DeclarePeriodicDiscreteUpdateEvent(block * self.dt, self.dt, self._update_block)
         deps = {self.xd_ticket()}
@@ -185,7 +185,7 @@ class LipmPlant(LeafSystem):
 
     def set_force(self, ctx, force) -> None:
         """Block mode: the push force (N, [fx, fy]) over the scenario's push window."""
-        ctx.get_mutable_numeric_parameter(self._push).SetFromVector(_force3(force))
+        ctx.get_mutable_numeric_parameter(self._push).SetFromVector(force3(force))
 
     def _update_block(self, ctx, dstate):
         """The K plant steps from the tick T_k = now - dt (see the module docstring)."""

@@ -19,7 +19,7 @@ def push_active(t: float, start: float, duration: float) -> bool:
     return start - 1e-9 <= t < start + duration - 1e-9
 
 
-def _force3(force) -> np.ndarray:
+def force3(force) -> np.ndarray:
     f = np.zeros(3)
     f[:len(force)] = force
     if not np.all(np.isfinite(f)):
@@ -33,12 +33,12 @@ class PushDisturbance(LeafSystem):
         if start < 0 or duration < 0:
             raise ValueError("push: start and duration must be >= 0")
         self.start, self.duration = float(start), float(duration)
-        self._force = self.DeclareNumericParameter(BasicVector(_force3(force)))
+        self._force = self.DeclareNumericParameter(BasicVector(force3(force)))
         self._zero = np.zeros(3)
         self.DeclareVectorOutputPort("force", 3, self._calc)
 
     def set_force(self, context, force) -> None:
-        context.get_mutable_numeric_parameter(self._force).SetFromVector(_force3(force))
+        context.get_mutable_numeric_parameter(self._force).SetFromVector(force3(force))
 
     def _calc(self, context, out):
         if push_active(context.get_time(), self.start, self.duration):
