@@ -22,6 +22,12 @@ so its fill-reducing ordering and symbolic analysis are done once, and an iterat
 is a numeric refactorisation with qdldl (the factorisation OSQP itself uses) and two
 solves: the dropped rows get multipliers of order delta * |a_i z|, set to zero, and a
 step of iterative refinement against the exact system removes the regularisation.
+
+Dropped rows still cost fill in that fixed pattern. Rows that are mostly dropped
+together and couple many columns can be given as ``groups``: while no row of a group
+is kept, the group is left out of the factorisation altogether (its multipliers are
+zero either way), with the pattern, ordering and symbolic analysis of that reduced
+matrix also done once (at most one per subset of groups left out).
 """
 from __future__ import annotations
 
@@ -51,7 +57,7 @@ class ActiveSetQP:
     DELTA = 1e-9      # dual regularisation of the kept rows; its inverse on the dropped ones
     REFINE = 1        # iterative-refinement steps per factorisation
 
-    def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix):
+    def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix, groups=()):
         n, m = A.shape[1], A.shape[0]
         self.n, self.m = n, m
         P, A = sp.csc_matrix(P), sp.csc_matrix(A)
@@ -75,9 +81,32 @@ class ActiveSetQP:
         self._posS = pos[nP:nP + n]                 # K's top diagonal: diag(P) + sigma
         self._w = np.empty(n + m)
         self._A = sp.csc_matrix((np.zeros(nA), A.indices, A.indptr), shape=(m, n))
-        self._solver = None
+        self._groups = [np.asarray(g, dtype=np.int64) for g in groups]
+        # per subset of groups left out (a tuple of their indices): [the KKT rows and
+        # columns kept, their entries' positions in K.data, the reduced matrix, its qdldl
+        # solver]; () is K itself
+        self._variants = {(): [None, None, K, None]}
+        self._cur = None
 
-    def _factor(self, Px, Ax, d):
+    def _variant(self, out: tuple) -> list:
+        v = self._variants.get(out)
+        if v is None:
+            keep = np.ones(self.n + self.m, dtype=bool)
+            for g in out:
+                keep[self.n + self._groups[g]] = False
+            nodes = np.flatnonzero(keep)
+            # the reduced pattern, its entries tagged with their positions in K.data
+            K = self.K
+            tag = sp.csc_matrix((np.arange(1.0, K.nnz + 1.0), K.indices, K.indptr), shape=K.shape)
+            sub = tag[nodes][:, nodes].tocsc()
+            sub.sort_indices()
+            pos = sub.data.astype(np.int64) - 1
+            v = self._variants[out] = [nodes, pos, sp.csc_matrix(
+                (K.data[pos], sub.indices, sub.indptr), shape=sub.shape), None]
+        return v
+
+    def _factor(self, Px, Ax, d, out: tuple = ()):
+        """Factorise the KKT matrix for the diagonal d, without the groups ``out``."""
         data = self.K.data          # (shared with the CSR transpose: written in place)
         data[:] = self._base
         data[self._posP] += Px
@@ -86,10 +115,22 @@ class ActiveSetQP:
         n, w = self.n, self._w
         np.subtract(-self.SIGMA, data[self._posS], out=w[:n])
         w[n:] = 2.0 * d
-        if self._solver is None:
-            self._solver = qdldl.Solver(self.K, upper=True)
+        v = self._cur = self._variant(out)
+        if v[1] is not None:
+            np.take(data, v[1], out=v[2].data)
+        if v[3] is None:
+            v[3] = qdldl.Solver(v[2], upper=True)
         else:
-            self._solver.update(self.K, upper=True)
+            v[3].update(v[2], upper=True)
+
+    def _solve_kkt(self, rhs):
+        """The last factorisation's solve, with zero multipliers on the rows left out."""
+        nodes, _, _, solver = self._cur
+        if nodes is None:
+            return solver.solve(rhs)
+        s = np.zeros(rhs.size)
+        s[nodes] = solver.solve(rhs[nodes])
+        return s
 
     def solve(self, Px, q, Ax, lo, hi, z, y, max_iter: int = 6, tol: float = 1e-7,
               deadline: float | None = None):
@@ -115,8 +156,9 @@ class ActiveSetQP:
             drop = ~keep
             b = np.where(upp, hi, lo)
             rhs[n:] = np.where(keep, b, 0.0)
-            self._factor(Px, Ax, np.where(keep, self.DELTA, 1.0 / self.DELTA))
-            s = self._solver.solve(rhs)
+            out = tuple(i for i, g in enumerate(self._groups) if not keep[g].any())
+            self._factor(Px, Ax, np.where(keep, self.DELTA, 1.0 / self.DELTA), out)
+            s = self._solve_kkt(rhs)
             for _ in range(self.REFINE + 1):
                 s[n:][drop] = 0.0            # the dropped rows' multipliers are zero
                 r = K @ s + KT @ s + w * s   # [P z + A'y, A z]
@@ -124,7 +166,7 @@ class ActiveSetQP:
                     break
                 r = rhs - r
                 r[n:][drop] = 0.0
-                s += self._solver.solve(r)
+                s += self._solve_kkt(r)
             zs, ys, Az = s[:n], s[n:], r[n:]
             enter_lo = drop & (Az < lo - tol)
             enter_hi = drop & (Az > hi + tol)

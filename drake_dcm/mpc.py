@@ -740,7 +740,14 @@ class SparseDcmMpc:
         when it meets the KKT conditions within ``max_iter`` factorisations (and, in real
         time, before TIME_LIMIT from ``t_start``), else None."""
         if self._active is None:
-            self._active = ActiveSetQP(self.cost.matrix(self.cost._v), self.rows.matrix(self.rows._v))
+            # Left out of the factorisation while none of their rows binds: the DSP hull
+            # edges (they couple the axes) and eq. (15) (it couples every sample's CoM with
+            # every slot). Measured at N = 100, cop+steps+cmp: refactorisation 170 ->
+            # 99 us; on the sweep's runs neither binds on most ticks.
+            R = self.rows
+            self._active = ActiveSetQP(
+                self.cost.matrix(self.cost._v), R.matrix(R._v),
+                groups=[R.blocks["hull"], R.stack["reach15"].ravel()])
         deadline = t_start + self.TIME_LIMIT if self.TIME_LIMIT else None
         zs, ys, k, ok = self._active.solve(*qp, z0, y0, max_iter=max_iter,
                                            deadline=deadline)

@@ -10,9 +10,9 @@ Simulations run in worker processes (all local cores by default) or on a Dask
 cluster (``--dask ADDRESS``), in jobs of a few cases of one mode and push start.
 Each worker (thread) simulates the part before the push once and continues each case
 from a copy of its state (:class:`drake_dcm.diagrams.lipm.SharedPrefix`, same
-verdicts as full runs). The cases of every finished job
-are written to ``--out`` at once (atomically), and ``--resume FILE`` skips the
-cases a file already holds.
+verdicts as full runs). The finished cases are written to ``--out`` as they come
+(atomically, at most once a second, and whenever a round ends or the sweep stops),
+and ``--resume FILE`` skips the cases a file already holds.
 """
 from __future__ import annotations
 
@@ -226,6 +226,8 @@ class Sweep:
         self._jobs: dict = {}            # submitted future -> its cases
         self._running: set[str] = set()  # keys of the cases submitted, not yet done
         self._fillers: set = set()       # the filler futures not yet done
+        self._unwritten = False          # cases done since the last write
+        self._written_at = -math.inf     # time.monotonic() of the last write
         self.limits = {}
         for m in modes:
             for dname in directions:
@@ -236,6 +238,10 @@ class Sweep:
     # Cases of later rounds kept queued while a round runs, at most (a few: a queued
     # case delays the next round by its run).
     FILLER = 2
+    # Seconds between writes of --out while cases finish (each write is the whole
+    # file: ~10 ms at 1500 cases, which after every job cost the workers' cores ~3 s
+    # over a sweep); the cases done are always written when a round ends or stops.
+    WRITE_INTERVAL = 1.0
 
     def run_all(self, cases: list[Case], desc: str, filler=()) -> None:
         """Simulate the ``cases`` not done yet; return when they are done. While the last
@@ -263,10 +269,14 @@ class Sweep:
                     for c, r in zip(self._jobs.pop(fut), fut.result()):
                         self.done[c.key] = r
                         self._running.discard(c.key)
+                        self._unwritten = True
                         bar.update(c.key in wanted)
+                if time.monotonic() - self._written_at >= self.WRITE_INTERVAL:
                     self.write()
         finally:
             bar.close()
+            if self._unwritten:      # (also when interrupted: what is done is kept)
+                self.write()
 
     def _submit(self, job: list[Case], filler: bool) -> None:
         fut = self.runner.submit(run_job, self.s, self.model, job, self.early_stop)
@@ -336,6 +346,7 @@ class Sweep:
         tmp = Path(str(self.out) + ".tmp")
         tmp.write_text(json.dumps(doc, indent=1))
         os.replace(tmp, self.out)
+        self._unwritten, self._written_at = False, time.monotonic()
 
 
 def load_resume(path: str, s, model) -> dict:

@@ -90,3 +90,21 @@ def test_certificate_catches_an_inaccurate_solve(monkeypatch):
     z, _, _, ok = qp.solve(Pu.data, q, A.data, lo, hi, x, y, max_iter=5)
     assert np.abs(z - x).max() > 1e-6          # the regularised solve is off ...
     assert not ok                              # ... and says so
+
+
+def test_groups_left_out_while_dropped_give_the_same_solution():
+    """Row groups are left out of the factorisation only while none of their rows is
+    kept: a group of slack rows stays out, a group holding active rows that the guess
+    drops comes back in when they enter, and the solution is the QP's."""
+    Pu, q, A, lo, hi, x, y = _known_qp(seed=6)
+    slack, with_active = np.arange(40, 60), np.arange(15, 26)    # active rows: 8..19
+    y0 = y.copy()
+    y0[15:20] = 0.0                        # the guess drops the group's active rows
+    plain = ActiveSetQP(Pu, A).solve(Pu.data, q, A.data, lo, hi, x, y0, max_iter=10)
+    qp = ActiveSetQP(Pu, A, groups=[slack, with_active])
+    z, yz, iters, ok = qp.solve(Pu.data, q, A.data, lo, hi, x, y0, max_iter=10)
+    assert ok and iters >= 2 and plain[3]
+    assert np.abs(z - x).max() < 1e-8 and np.abs(yz - y).max() < 1e-7
+    assert np.abs(z - plain[0]).max() < 1e-10
+    # first both groups out, then the one whose rows entered back in
+    assert {(0, 1), (0,)} <= set(qp._variants)

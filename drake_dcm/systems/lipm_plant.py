@@ -42,7 +42,6 @@ import math
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from ..dynamics import cmp_rates_xy, hdot_xy
 from ..gait import FootstepPlan, closest_point, polygon_edges
 from ..height import HeightPlan
 from ..scenario import Scenario
@@ -95,6 +94,9 @@ class LipmPlant(LeafSystem):
         self._poly_key, self._poly = None, None
         self._pendulum_const = None
         self._touchdown = plan.touchdown.tolist()
+        self._phase_starts = [p.t0 for p in plan.phases]
+        r = s.robot
+        self._hdot_max, self._h_max, self._fall_margin = r.hdot_max, r.h_max, s.sim.fall_com_margin
 
     def _xv(self, ctx):
         return ctx.get_discrete_state(self._x).value()
@@ -199,27 +201,39 @@ class LipmPlant(LeafSystem):
         first = round(ctx.get_time() / dt) - 1          # index of the step at T_k
         force = ctx.get_numeric_parameter(self._push).value().tolist()
         zero = [0.0, 0.0, 0.0]
-        # The support polygon changes with the phase and at a touchdown only: per phase
-        # index, until a foot lands.
-        phase_index, edges = self.plan.phase_index, {}
+        # The support polygon changes with the phase and at a touchdown only: the current
+        # phase's, kept with the times it spans (phase_index's test) until a foot lands.
+        phase_index, starts, cur = self.plan.phase_index, self._phase_starts, None
 
         def support(tt):
-            i = phase_index(tt)
-            e = edges.get(i)
-            if e is None:
-                e = edges[i] = self._support(tt, x)[1]
-            return e
+            nonlocal cur
+            if cur is None or not cur[0] <= tt + 1e-9 < cur[1]:
+                i = phase_index(tt)
+                cur = (starts[i] if i > 0 else -math.inf,
+                       starts[i + 1] if i + 1 < len(starts) else math.inf, self._support(tt, x)[1])
+            return cur[2]
+        due = self._next_touchdown(x)
         for j in range(K):
             # the step times as the framework computes periodic event times (i * dt)
             t = float(first + j) * dt
             cmd = held if j == 0 else now
-            if self._land_feet(lambda c=cmd: c[4:], t, x):
-                edges.clear()
+            if due <= t + 1e-9:           # (_land_feet's test, for the next foot only)
+                self._land_feet(lambda c=cmd: c[4:], t, x)
+                cur = None
+                due = self._next_touchdown(x)
             self._step(t, x, cmd[0:2], cmd[2:4],
                        force if push_active(t, push.start, push.duration) else zero, support)
             if x[12] > 0.5:
                 break
         dstate.get_mutable_value(self._x)[:] = x
+
+    def _next_touchdown(self, x) -> float:
+        """The touchdown time of the first footstep not latched yet (inf: none left)."""
+        base = NFIX + 2 * self.nf + 2
+        for j, td in enumerate(self._touchdown):
+            if not x[base + j]:
+                return td
+        return math.inf
 
     def _step(self, t, x, cop, hdot, force, support) -> None:
         """One exact LIPM step from time t of the held command about the pivot
@@ -231,35 +245,36 @@ class LipmPlant(LeafSystem):
         in plain floats (the state is ~26 numbers; per-element numpy calls cost more
         than the arithmetic). ``support(t)``: the support polygon's edges at t (with the
         footsteps due by t latched, :meth:`_land_feet`)."""
-        dt, r = self.dt, self.s.robot
+        dt = self.dt
         cx, cy = cop
         if math.isfinite(cx) and math.isfinite(cy):
             cx, cy = closest_point(support(t), cx, cy)
         else:
             cx, cy = x[6], x[7]
-        # Per-axis CMP rates (eq. 7), clipped to hdot_max, then to what keeps the
-        # momentum within h_max over the step.
+        # Per-axis CMP rates (eq. 7; cmp_rates_xy: (Hdot_x, Hdot_y) -> (Hdot_y, -Hdot_x),
+        # written out: this runs a thousand times a simulated second), clipped to
+        # hdot_max, then to what keeps the momentum within h_max over the step.
         hx, hy = hdot
-        hm, hmax = r.hdot_max, r.h_max
+        hm, hmax = self._hdot_max, self._h_max
         if math.isfinite(hx) and math.isfinite(hy):
-            rx, ry = cmp_rates_xy(hx, hy)
-            rx, ry = min(max(rx, -hm), hm), min(max(ry, -hm), hm)
+            rx, ry = min(max(hy, -hm), hm), min(max(-hx, -hm), hm)
         else:
             rx = ry = 0.0
-        ax, ay = cmp_rates_xy(x[4], x[5])
+        ax, ay = x[5], -x[4]
         nx = min(max(ax + rx * dt, -hmax), hmax)
         ny = min(max(ay + ry * dt, -hmax), hmax)
         rx, ry = (nx - ax) / dt, (ny - ay) / dt
-        fz, lam, ch, sh = self._pendulum(t + 0.5 * dt)
+        fz, lam, ch, sh = self._pendulum_const or self._pendulum(t + 0.5 * dt)
         mx, my = cx + rx / fz, cy + ry / fz
         fx, fy = force[0], force[1]
         fx, fy = (fx if math.isfinite(fx) else 0.0), (fy if math.isfinite(fy) else 0.0)
         k = self.mass * lam * lam
         ex, ey = mx - fx / k, my - fy / k            # effective pivot: the CMP shifted by F
         px, py, vx, vy = x[0] - ex, x[1] - ey, x[2], x[3]
+        # (hdot_xy, the inverse map: (r_x, r_y) -> (-r_y, r_x))
         x[:12] = [ex + px * ch + vx * sh / lam, ey + py * ch + vy * sh / lam,
                   px * lam * sh + vx * ch, py * lam * sh + vy * ch,
-                  *hdot_xy(nx, ny), cx, cy, mx, my, *hdot_xy(rx, ry)]
+                  -ny, nx, cx, cy, mx, my, -ry, rx]
         qx, qy = closest_point(support(t + dt), x[0], x[1])
-        if math.hypot(x[0] - qx, x[1] - qy) > self.s.sim.fall_com_margin:
+        if math.hypot(x[0] - qx, x[1] - qy) > self._fall_margin:
             x[12], x[13] = 1.0, t + dt
