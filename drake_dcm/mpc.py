@@ -321,6 +321,18 @@ class FixedRows:
         """(Ax in CSC data order, lo, hi). Entries and bounds that cannot change between
         ticks of one problem (structural coefficients, the zero rows of the dynamics,
         the terminal and budget bounds) are written only when their inputs change."""
+        Ax, lo, hi, init = self.static_values(d)
+        return (Ax, *self.with_initial(lo, hi, d.psi0, init))
+
+    def with_initial(self, lo, hi, psi0, init):
+        """The bounds of the initial-state rows, Mn_0 psi_1 = -Mp_0 psi_0 (``init`` =
+        -Mp_0' from :meth:`static_values`), written into lo, hi."""
+        lo[self._dyn0] = hi[self._dyn0] = psi0 @ init
+        return lo, hi
+
+    def static_values(self, d: TickData):
+        """(Ax, lo, hi, init): :meth:`values` but for the initial-state rows, which
+        :meth:`with_initial` writes (everything else is the same for every initial state)."""
         v, lo, hi, S, pos = self._v, self._lo, self._hi, self.stack, self.pos
         key = (id(d.Ad), id(d.Bd))
         if self._dyn_key != key:
@@ -341,8 +353,6 @@ class FixedRows:
             lo[S["hd"]] = -d.hd_max; hi[S["hd"]] = d.hd_max
             lo[S["h"]] = -d.h_max; hi[S["h"]] = d.h_max
             self._const_key = const
-        # initial-state rows: Mn_0 psi_1 = -Mp_0 psi_0
-        lo[self._dyn0] = hi[self._dyn0] = d.psi0 @ self._nMp0T
         # The indicator coefficients below change only when a sample crosses a phase
         # boundary or a footstep lands (every few ticks): they are written only then.
         # support: -indicator of the slot on each sample's lo / hi row, (2, N, m); a row
@@ -374,7 +384,7 @@ class FixedRows:
         v[pos["hull_w"]] = -d.hull_w.transpose(2, 0, 1).reshape(2, -1)
         hb = self.blocks["hull"]
         lo[hb], hi[hb] = d.hull_lo, d.hull_hi
-        return v.copy(), lo.copy(), hi.copy()
+        return v.copy(), lo.copy(), hi.copy(), self._nMp0T
 
 
 class FixedCost:
@@ -462,6 +472,18 @@ class FixedCost:
 
     def values(self, d: TickData):
         """(Px in CSC data order of the upper triangle, q)."""
+        Px, q = self.static_values(d)
+        return Px, self.with_initial(q, d.psi0)
+
+    def with_initial(self, q, psi0):
+        """q with the initial state's terms (the first CoP and hd rates), in place."""
+        q[self._cop1] += self._m2wr[0] * psi0[:, COP]
+        if self.lay.cmp:
+            q[self._hd1] = self._m2wr[1] * psi0[:, HD]
+        return q
+
+    def static_values(self, d: TickData):
+        """(Px, q) but for the initial state's terms (:meth:`with_initial`)."""
         Rw, Xw = d.Rw[1:], d.Xw                             # (N, m)
         wc, wx = self.w_cop, self.w_xi
         v, pos = self._v, self.pos
@@ -475,9 +497,6 @@ class FixedCost:
         q[self._cop] = -2.0 * rc
         q[self._xi] = -2.0 * rx
         q[self._p] = 2.0 * (rc @ Rw + rx @ Xw) - 2.0 * self.w_step * d.slot_nominal.T
-        q[self._cop1] += self._m2wr[0] * d.psi0[:, COP]
-        if self.lay.cmp:
-            q[self._hd1] = self._m2wr[1] * d.psi0[:, HD]
         return v.copy(), q.copy()
 
 
@@ -639,6 +658,7 @@ class SparseDcmMpc:
         self._streak = 0             # ticks failed in a row
         self.last_status = None      # how the last tick was solved
         self.last_info = None        # OSQP's info of the last tick that ran ADMM
+        self._static = {}            # TickData.key -> its QP data (see solve)
 
     # ------------------------------------------------------------ description
     def program_matrices(self):
@@ -672,13 +692,28 @@ class SparseDcmMpc:
             self.quadratic.evaluator().UpdateCoefficients(Q, q, 0.0, is_convex=True)
 
     # ------------------------------------------------------------ solve
+    # QP data memoised per TickData.key (ticks whose data repeat but for the initial
+    # state; the sweep's cases of one mode without step adjustment meet the same ticks
+    # again), at most this many (~60 kB each at N = 100).
+    STATIC_MEMO = 2048
+
     def solve(self, d: TickData) -> MpcSolution:
         t0 = time.perf_counter()
         given = d
-        if not self.free_slots:
-            d = fold_fixed_slots(d)
-        Ax, lo, hi = self.rows.values(d)
-        Px, q = self.cost.values(d)
+        hit = self._static.get(d.key) if d.key is not None else None
+        if hit is None:
+            if not self.free_slots:
+                d = fold_fixed_slots(d)
+            Ax, lo, hi, init = self.rows.static_values(d)
+            Px, q = self.cost.static_values(d)
+            if given.key is not None and len(self._static) < self.STATIC_MEMO:
+                self._static[given.key] = hit = (d, Px, q, Ax, lo, hi, init)
+        if hit is not None:            # (the memoised arrays are not written)
+            dd, Px, q, Ax, lo, hi, init = hit
+            d = dd if dd.psi0 is given.psi0 else dd.with_psi0(given.psi0)
+            lo, hi, q = lo.copy(), hi.copy(), q.copy()
+        lo, hi = self.rows.with_initial(lo, hi, d.psi0, init)
+        q = self.cost.with_initial(q, d.psi0)
         self.last_data = (Px, q, Ax, lo, hi)
         t1 = time.perf_counter()
         self.timing = dict(values=t1 - t0)
@@ -720,13 +755,14 @@ class SparseDcmMpc:
 
     def solver_handles(self) -> list:
         """The objects a copy of this MPC's state shares instead of copying: the solver
-        workspaces (OSQP's, the active-set factorisation) and the program. Everything
+        workspaces (OSQP's, the active-set factorisation), the program and the memoised
+        QP data. Everything
         else they hold is rewritten before each use, except OSQP's rho (its adaptation
         persists across ticks): see :meth:`solver_state` / :meth:`set_solver_state`.
         (And OSQP's iterate on a cold tick: only while no tick has been solved yet.)"""
         return [self.workspace, self.last_info, self._active, self.prog,
                 self.z, self.solver, self.options, self.constraint, self.quadratic,
-                self.scaling, self._shift_cache]
+                self.scaling, self._shift_cache, self._static]
 
     def solver_state(self):
         return None if self.workspace is None else float(self.workspace._solver.get_settings().rho)

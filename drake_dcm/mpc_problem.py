@@ -14,6 +14,7 @@ reference and the support bounds are affine in them:
 """
 from __future__ import annotations
 
+import copy
 import dataclasses as dc
 import math
 
@@ -68,6 +69,9 @@ class TickData:
     hd_max: float                 # scaled |hd| bound (0 when the CMP is off)
     h_max: float                  # scaled |H| bound
     hard_terminal: bool = False   # eq. (14) as hard equalities instead of a penalty
+    # Set where a tick's data repeat but for psi0 (same time, same footholds): an MPC may
+    # memoise what it derives from them under it (see MpcTick).
+    key: tuple | None = None
     # DSP hull edges (they couple the axes), samples 1..K (K = hull_samples(Tk)):
     # hull_lo <= n . cop - hull_w . p <= hull_hi
     hull_n: np.ndarray | None = None    # (K, 2) unit normal of the feet's connecting edge, 0 in SSP
@@ -87,6 +91,12 @@ class TickData:
     @property
     def N(self):
         return self.Tk.size
+
+    def with_psi0(self, psi0) -> "TickData":
+        """The same tick from another initial state (the other arrays shared, not copied)."""
+        out = copy.copy(self)
+        out.psi0 = np.asarray(psi0, dtype=float)
+        return out
 
     @property
     def m(self):

@@ -61,6 +61,14 @@ class MpcTick:
         self.failures = 0
         self.bad_states = 0
         self.output: TickOutput | None = None
+        self._static = {}           # (time, footholds) -> TickData, modes without steps
+
+    STATIC_MEMO = 2048              # ticks memoised at most (~20 kB each at N = 100)
+
+    def shared(self) -> list:
+        """What a copy of this tick may share instead of copying: the scenario, the plans,
+        the problem builder, the memoised tick data and the MPC's solver handles."""
+        return [self.s, self.plan, self.height, self.builder, self._static] + self.mpc.solver_handles()
 
     def set_landed_footstep(self, step: int, xy) -> None:
         """Pin footstep ``step`` to where the foot actually landed (measured), so the
@@ -86,7 +94,21 @@ class MpcTick:
         psi0[:, XI] = com_state[:2] + com_state[3:5] / hp["omega"]
         psi0[:, X] = com_state[:2]
         psi0[:, _MEMORY] = self.memory
-        d = self.builder.build(t, psi0, self.footholds, tp=tp)
+        if self.builder.steps_on:
+            d = self.builder.build(t, psi0, self.footholds, tp=tp)
+        else:
+            # Without step adjustment the footholds stay the plan's (or the landings
+            # measured): a tick's data are a function of its time and initial state, and
+            # the ones of a time and footholds met before are reused (the MPC's too).
+            key = (round(t * 1e9), self.footholds.tobytes())
+            d = self._static.get(key)
+            if d is None:
+                d = self.builder.build(t, psi0, self.footholds, tp=tp)
+                d.key = key
+                if len(self._static) < self.STATIC_MEMO:
+                    self._static[key] = d
+            else:
+                d = d.with_psi0(psi0)
         sol = self.mpc.solve(d)
         status = OK
         if sol.ok:

@@ -134,8 +134,7 @@ class _LeanRun:
         a copy of the controller's Python state (sharing the solver workspaces, see
         :meth:`SparseDcmMpc.solver_handles`), OSQP's rho, and the run's own flags."""
         tick = self.controller.tick
-        memo = {id(o): o for o in [tick.s, tick.plan, tick.height, tick.builder]
-                + tick.mpc.solver_handles() if o is not None}
+        memo = {id(o): o for o in tick.shared() if o is not None}
         return (self.sim.get_context().Clone(), copy.deepcopy(tick, memo), memo,
                 tick.mpc.solver_state(), (self.next_check, self.captured, self.ended))
 
