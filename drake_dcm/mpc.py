@@ -694,8 +694,8 @@ class SparseDcmMpc:
     # ------------------------------------------------------------ solve
     # QP data memoised per TickData.key (ticks whose data repeat but for the initial
     # state; the sweep's cases of one mode without step adjustment meet the same ticks
-    # again), at most this many (~60 kB each at N = 100).
-    STATIC_MEMO = 2048
+    # again), at most this many (~100 kB each at N = 100; a paper_comparison run has 620).
+    STATIC_MEMO = 1024
 
     def solve(self, d: TickData) -> MpcSolution:
         t0 = time.perf_counter()

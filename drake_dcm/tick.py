@@ -63,7 +63,7 @@ class MpcTick:
         self.output: TickOutput | None = None
         self._static = {}           # (time, footholds) -> TickData, modes without steps
 
-    STATIC_MEMO = 2048              # ticks memoised at most (~20 kB each at N = 100)
+    STATIC_MEMO = 1024              # ticks memoised at most (~50 kB each at N = 100)
 
     def shared(self) -> list:
         """What a copy of this tick may share instead of copying: the scenario, the plans,

@@ -189,3 +189,24 @@ def test_layout_without_cmp_solves_the_same_problem(recorded, mode):
     if mode == "cop+steps":
         r = replay(s, times, states)
         assert r["fallbacks"] == 0 and r["ticks_over_tolerance"] == 0, r["max_deviation"]
+
+
+@pytest.mark.parametrize("mode", ["cop", "cop+cmp"])
+def test_memoised_tick_data_give_the_same_commands(recorded, mode):
+    """Without step adjustment a tick's data are memoised per (time, footholds): a tick
+    that reuses another tick's memos (the same times, other states) commands exactly
+    what one that builds everything commands."""
+    s, times, states = recorded
+    s = dc.replace(s, mpc=dc.replace(s.mpc, mode=mode))
+    first = MpcTick(s)
+    for t, x in zip(times, states):
+        first.step(t, x)                                  # fills its memos
+    other = states + np.array([0.01, -0.005, 0.0, 0.05, 0.02, 0.0])
+    fresh, reuse = MpcTick(s), MpcTick(s)
+    reuse._static, reuse.mpc._static = first._static, first.mpc._static
+    for t, x in zip(times, other):
+        a, b = fresh.step(t, x), reuse.step(t, x)
+        for f in ("cop", "cmp", "hdot", "h", "dcm", "com", "footsteps"):
+            assert np.array_equal(getattr(a, f), getattr(b, f)), (t, f)
+    # every tick of the second run came from the memos (none added)
+    assert len(first._static) == len(first.mpc._static) == len(times)
