@@ -62,6 +62,9 @@ class MpcTick:
         self.bad_states = 0
         self.output: TickOutput | None = None
         self._static = {}           # (time, footholds) -> TickData, modes without steps
+        # Memoise the tick data (see step): for runs that meet the same tick times again
+        # (the sweep's cases of one mode; set by its lean runs). A single run never does.
+        self.memoise = False
 
     STATIC_MEMO = 1024              # ticks memoised at most (~50 kB each at N = 100)
 
@@ -94,7 +97,7 @@ class MpcTick:
         psi0[:, XI] = com_state[:2] + com_state[3:5] / hp["omega"]
         psi0[:, X] = com_state[:2]
         psi0[:, _MEMORY] = self.memory
-        if self.builder.steps_on:
+        if self.builder.steps_on or not self.memoise:
             d = self.builder.build(t, psi0, self.footholds, tp=tp)
         else:
             # Without step adjustment the footholds stay the plan's (or the landings

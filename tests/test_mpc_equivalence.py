@@ -199,10 +199,12 @@ def test_memoised_tick_data_give_the_same_commands(recorded, mode):
     s, times, states = recorded
     s = dc.replace(s, mpc=dc.replace(s.mpc, mode=mode))
     first = MpcTick(s)
+    first.memoise = True
     for t, x in zip(times, states):
         first.step(t, x)                                  # fills its memos
     other = states + np.array([0.01, -0.005, 0.0, 0.05, 0.02, 0.0])
     fresh, reuse = MpcTick(s), MpcTick(s)
+    reuse.memoise = True
     reuse._static, reuse.mpc._static = first._static, first.mpc._static
     for t, x in zip(times, other):
         a, b = fresh.step(t, x), reuse.step(t, x)

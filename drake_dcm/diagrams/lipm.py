@@ -124,6 +124,7 @@ class _LeanRun:
         ctx = self.sim.get_mutable_context()
         self.plant, self.plan, self.height = parts["plant"], parts["plan"], parts["height"]
         self.push, self.controller = parts["push"], parts["controller"]
+        self.controller.tick.memoise = True      # (the cases of a SharedPrefix meet its ticks again)
         self.pctx = self.plant.GetMyContextFromRoot(ctx)
         self.captured = self.ended = False
         self.sim.set_monitor(self._monitor)
