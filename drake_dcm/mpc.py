@@ -756,10 +756,10 @@ class SparseDcmMpc:
     def solver_handles(self) -> list:
         """The objects a copy of this MPC's state shares instead of copying: the solver
         workspaces (OSQP's, the active-set factorisation), the program and the memoised
-        QP data. Everything
-        else they hold is rewritten before each use, except OSQP's rho (its adaptation
-        persists across ticks): see :meth:`solver_state` / :meth:`set_solver_state`.
-        (And OSQP's iterate on a cold tick: only while no tick has been solved yet.)"""
+        QP data. Everything else they hold is rewritten before each use, except OSQP's
+        rho (its adaptation persists across ticks): see :meth:`solver_state` /
+        :meth:`set_solver_state`. (And OSQP's iterate on a cold tick: only while no tick
+        has been solved yet.)"""
         return [self.workspace, self.last_info, self._active, self.prog,
                 self.z, self.solver, self.options, self.constraint, self.quadratic,
                 self.scaling, self._shift_cache, self._static]
