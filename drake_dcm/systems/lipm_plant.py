@@ -42,6 +42,7 @@ import math
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
+from ..dynamics import cmp_rates_xy, hdot_xy
 from ..gait import FootstepPlan, closest_point, polygon_edges
 from ..height import HeightPlan
 from ..scenario import Scenario
@@ -251,16 +252,16 @@ class LipmPlant(LeafSystem):
             cx, cy = closest_point(support(t), cx, cy)
         else:
             cx, cy = x[6], x[7]
-        # Per-axis CMP rates (eq. 7; cmp_rates_xy: (Hdot_x, Hdot_y) -> (Hdot_y, -Hdot_x),
-        # written out: this runs a thousand times a simulated second), clipped to
-        # hdot_max, then to what keeps the momentum within h_max over the step.
+        # Per-axis CMP rates (eq. 7), clipped to hdot_max, then to what keeps the
+        # momentum within h_max over the step.
         hx, hy = hdot
         hm, hmax = self._hdot_max, self._h_max
         if math.isfinite(hx) and math.isfinite(hy):
-            rx, ry = min(max(hy, -hm), hm), min(max(-hx, -hm), hm)
+            rx, ry = cmp_rates_xy(hx, hy)
+            rx, ry = min(max(rx, -hm), hm), min(max(ry, -hm), hm)
         else:
             rx = ry = 0.0
-        ax, ay = x[5], -x[4]
+        ax, ay = cmp_rates_xy(x[4], x[5])
         nx = min(max(ax + rx * dt, -hmax), hmax)
         ny = min(max(ay + ry * dt, -hmax), hmax)
         rx, ry = (nx - ax) / dt, (ny - ay) / dt
@@ -271,10 +272,9 @@ class LipmPlant(LeafSystem):
         k = self.mass * lam * lam
         ex, ey = mx - fx / k, my - fy / k            # effective pivot: the CMP shifted by F
         px, py, vx, vy = x[0] - ex, x[1] - ey, x[2], x[3]
-        # (hdot_xy, the inverse map: (r_x, r_y) -> (-r_y, r_x))
         x[:12] = [ex + px * ch + vx * sh / lam, ey + py * ch + vy * sh / lam,
                   px * lam * sh + vx * ch, py * lam * sh + vy * ch,
-                  -ny, nx, cx, cy, mx, my, -ry, rx]
+                  *hdot_xy(nx, ny), cx, cy, mx, my, *hdot_xy(rx, ry)]
         qx, qy = closest_point(support(t + dt), x[0], x[1])
         if math.hypot(x[0] - qx, x[1] - qy) > self._fall_margin:
             x[12], x[13] = 1.0, t + dt
