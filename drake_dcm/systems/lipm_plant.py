@@ -95,7 +95,6 @@ class LipmPlant(LeafSystem):
         self._poly_key, self._poly = None, None
         self._pendulum_const = None
         self._touchdown = plan.touchdown.tolist()
-        self._phase_starts = [p.t0 for p in plan.phases]
         r = s.robot
         self._hdot_max, self._h_max, self._fall_margin = r.hdot_max, r.h_max, s.sim.fall_com_margin
 
@@ -202,17 +201,16 @@ class LipmPlant(LeafSystem):
         first = round(ctx.get_time() / dt) - 1          # index of the step at T_k
         force = ctx.get_numeric_parameter(self._push).value().tolist()
         zero = [0.0, 0.0, 0.0]
-        # The support polygon changes with the phase and at a touchdown only: the current
-        # phase's, kept with the times it spans (phase_index's test) until a foot lands.
-        phase_index, starts, cur = self.plan.phase_index, self._phase_starts, None
+        # The support polygon changes with the phase and at a touchdown only: per phase
+        # index, until a foot lands.
+        phase_index, edges = self.plan.phase_index, {}
 
         def support(tt):
-            nonlocal cur
-            if cur is None or not cur[0] <= tt + 1e-9 < cur[1]:
-                i = phase_index(tt)
-                cur = (starts[i] if i > 0 else -math.inf,
-                       starts[i + 1] if i + 1 < len(starts) else math.inf, self._support(tt, x)[1])
-            return cur[2]
+            i = phase_index(tt)
+            e = edges.get(i)
+            if e is None:
+                e = edges[i] = self._support(tt, x)[1]
+            return e
         due = self._next_touchdown(x)
         for j in range(K):
             # the step times as the framework computes periodic event times (i * dt)
@@ -220,7 +218,7 @@ class LipmPlant(LeafSystem):
             cmd = held if j == 0 else now
             if due <= t + 1e-9:           # (_land_feet's test, for the next foot only)
                 self._land_feet(lambda c=cmd: c[4:], t, x)
-                cur = None
+                edges.clear()
                 due = self._next_touchdown(x)
             self._step(t, x, cmd[0:2], cmd[2:4],
                        force if push_active(t, push.start, push.duration) else zero, support)
