@@ -121,9 +121,6 @@ class LocalRunner:
     def submit(self, fn, *args):
         return self.pool.submit(fn, *args)
 
-    def as_completed(self, futures):
-        return cf.as_completed(futures)
-
     def wait_any(self, futures):
         return cf.wait(futures, return_when=cf.FIRST_COMPLETED)[0]
 
@@ -138,9 +135,6 @@ class SerialRunner:
         f = cf.Future()
         f.set_result(fn(*args))
         return f
-
-    def as_completed(self, futures):
-        return iter(futures)
 
     def wait_any(self, futures):
         return set(futures)
@@ -160,10 +154,6 @@ class DaskRunner:
 
     def submit(self, fn, *args):
         return self.client.submit(fn, *args, pure=False)
-
-    def as_completed(self, futures):
-        from distributed import as_completed
-        return as_completed(futures)
 
     def wait_any(self, futures):
         from distributed import wait
