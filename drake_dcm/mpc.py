@@ -837,7 +837,11 @@ class SparseDcmMpc:
         # this tick's QP as OSQP has it (scaled): P_x, q, A_x, l, u
         qp = (Px * sc.fP, q * sc.Dc, Ax * fA, np.maximum(lo, -self.LOOSE) * E,
               np.minimum(hi, self.LOOSE) * E)
-        refined, iters = None, 0
+        refined, iters, z = None, 0, None
+
+        def unscale(xs, ys):
+            """A scaled solution -> (z, y) of the tick's QP (z projected)."""
+            return self._project(d, np.asarray(xs) * sc.D), np.asarray(ys) * Ec
         if warm and self.ACTIVE_SET_ITERS:
             refined = self._active_set_solve(qp, x0 * sc.Dinv, y0 * cE, self.ACTIVE_SET_ITERS, t1)
         ta = t2 = time.perf_counter()
@@ -872,9 +876,8 @@ class SparseDcmMpc:
                 # feasible to ACCEPT_PRIM (m) and near-stationary (ACCEPT_DUAL); the warm
                 # start lets the next ticks continue converging. Else the active-set
                 # solve may finish from the iterate; otherwise the tick falls back.
-                x = np.asarray(solver.solution.x) * sc.D
-                y = np.asarray(solver.solution.y) * Ec
-                prim, dual = self._residuals(self._project(d, x), y, Px, q, Ax, lo, hi)
+                z, y = unscale(solver.solution.x, solver.solution.y)
+                prim, dual = self._residuals(z, y, Px, q, Ax, lo, hi)
                 good = prim <= self.ACCEPT_PRIM and dual <= self.ACCEPT_DUAL
                 if good:
                     status += " (accepted)"
@@ -885,13 +888,10 @@ class SparseDcmMpc:
                     if refined is not None:
                         good, status = True, f"solved (active set after ADMM, {refined[2]} iterations)"
         if refined is not None:
-            xs, ys, k = refined
-            iters += k
-        else:
-            xs, ys = solver.solution.x, solver.solution.y
-        x = np.asarray(xs) * sc.D
-        y = np.asarray(ys) * Ec
-        z = self._project(d, x)
+            z, y = unscale(*refined[:2])
+            iters += refined[2]
+        elif z is None:
+            z, y = unscale(solver.solution.x, solver.solution.y)
         self.last_status = status
         # All finite, and none absurdly large, in one reduction (NaN and inf propagate).
         ok = bool(good) and math.isfinite(z @ z)
