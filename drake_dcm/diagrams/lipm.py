@@ -29,10 +29,12 @@ from ..systems.push import PushDisturbance
 from ..tick import MpcTick
 
 
-def build_lipm(s: Scenario, mpc_factory=None, log: bool = True, block: int = 1):
+def build_lipm(s: Scenario, mpc_factory=None, log: bool = True, block: int = 1,
+               plan: FootstepPlan | None = None):
     """``block`` > 1: the plant in block mode (see :class:`LipmPlant`), with the push
-    as its parameter and no PushDisturbance (parts["push"] is None); no loggers."""
-    plan = FootstepPlan.from_scenario(s)
+    as its parameter and no PushDisturbance (parts["push"] is None); no loggers.
+    ``plan``: the scenario's FootstepPlan, where the caller has it already."""
+    plan = FootstepPlan.from_scenario(s) if plan is None else plan
     height = HeightPlan.from_scenario(s, plan)
     b = DiagramBuilder()
     ctrl = b.AddNamedSystem("mpc", DcmMpcController(MpcTick(s, plan, height, mpc_factory)))
@@ -118,7 +120,7 @@ class _LeanRun:
                     or not _on_grid(self.next_check, s.mpc.period)):
                 block = 1
         self.block = block
-        diagram, parts = build_lipm(s, log=False, block=block)
+        diagram, parts = build_lipm(s, log=False, block=block, plan=plan)
         self.s, self.early_stop = s, early_stop
         self.sim = Simulator(diagram)
         ctx = self.sim.get_mutable_context()
