@@ -48,7 +48,7 @@ Backends (``SparseDcmMpc(..., backend=)``):
              at a bound there are guessed to hold now, the equality-constrained QP on
              them is solved exactly by one factorisation of the KKT matrix, and the
              guess is corrected until the KKT conditions hold (usually at once:
-             ~0.5 ms at N = 100, against ~0.6 ms for OSQP's refactorisation and nine
+             ~0.4 ms at N = 100, against ~0.6 ms for OSQP's refactorisation and nine
              ADMM iterations, and a few factorisations where ADMM would crawl after
              a near-limit push). Its solutions are exact to round-off. Only a tick it
              cannot certify within ACTIVE_SET_ITERS factorisations goes to OSQP.
