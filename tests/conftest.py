@@ -1,6 +1,6 @@
 import pytest
 
-from drake_dcm.scenario import load_scenario
+from drake_dcm.config.load import load_scenario
 
 
 @pytest.fixture

@@ -1,10 +1,10 @@
-"""The active-set QP solve (drake_dcm.active_set) on QPs whose solution is known."""
+"""The active-set QP solve (drake_dcm.mpc.active_set) on QPs whose solution is known."""
 import time
 
 import numpy as np
 import scipy.sparse as sp
 
-from drake_dcm.active_set import ActiveSetQP
+from drake_dcm.mpc.active_set import ActiveSetQP
 
 
 def _known_qp(seed=0, n=40, m=70, n_eq=8, n_act=12):

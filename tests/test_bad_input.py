@@ -5,9 +5,9 @@ from importlib import resources
 
 import pytest
 
-from drake_dcm.cli import main
+from drake_dcm.apps.cli import main
 
-BASE = (resources.files("drake_dcm") / "scenarios" / "paper_comparison.yaml").read_text()
+BASE = (resources.files("drake_dcm.config") / "scenarios" / "paper_comparison.yaml").read_text()
 
 
 def _variant(tmp_path, old, new):
@@ -26,7 +26,7 @@ CASES = [
     ("{side: right, position: [0.6, -0.1]}", "{side: right, position: [0.6, 0.15]}",
      "gait.footsteps[1]: the right foot"),
     ("  force: [220.0, 0.0]", "  force: [abc, 0.0]", "push.force[0]: expected a number"),
-    ("  mode: cop+steps+cmp", "  mode: hip", "mpc.mode: unknown mode"),
+    ("  mode: cop+steps+cmp", "  mode: hip", "mpc.mode: must be one of"),
 ]
 
 
@@ -53,7 +53,7 @@ def test_bad_options(capsys, argv, message):
 
 def test_no_traceback_from_the_console_script(tmp_path):
     path = _variant(tmp_path, "  mass: 90.0", "  mass: -90.0")
-    r = subprocess.run([sys.executable, "-m", "drake_dcm.cli", "simulate", path],
+    r = subprocess.run([sys.executable, "-m", "drake_dcm.apps.cli", "simulate", path],
                        capture_output=True, text=True)
     assert r.returncode == 2
     assert "Traceback" not in r.stderr and r.stderr.count("\n") == 1

@@ -1,4 +1,4 @@
-"""Tests of drake_dcm.capturability against hand computations, Koolen's closed
+"""Tests of drake_dcm.model.capturability against hand computations, Koolen's closed
 form and a brute-force LIPM simulation."""
 import dataclasses
 import math
@@ -6,7 +6,7 @@ import math
 import numpy as np
 import pytest
 
-from drake_dcm import capturability as cap
+from drake_dcm.model import capturability as cap
 
 ROBOT = dict(mass=90.0, dz=0.85, foot_half_x=0.11, foot_half_y=0.065,
              max_step_forward=0.45, max_step_backward=0.25, min_width=0.16,
@@ -203,7 +203,7 @@ def test_bad_arguments(prm):
 def test_exact_step_count_is_never_above_n_or_fewer():
     """A fixed plan takes every step: toward the stance side that costs capture."""
     import math as _m
-    from drake_dcm.capturability import CapturabilityParams as _P, max_push as _mp
+    from drake_dcm.model.capturability import CapturabilityParams as _P, max_push as _mp
     p = _P(mass=90, dz=0.85, foot_half_x=0.11, foot_half_y=0.065, max_step_forward=0.45,
            max_step_backward=0.25, min_width=0.16, max_width=0.40, ssp=0.6, dsp=0.2,
            t_into_ssp=0.1, push_duration=0.1, hdot_max=90, h_max=12)

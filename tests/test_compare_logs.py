@@ -3,9 +3,9 @@ import json
 
 import numpy as np
 
-from drake_dcm.cli import main
-from drake_dcm.gait import FootstepPlan
-from drake_dcm.scenario import load_scenario
+from drake_dcm.apps.cli import main
+from drake_dcm.model.gait import FootstepPlan
+from drake_dcm.config.load import load_scenario
 
 
 def _log(path, shift):

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from drake_dcm.dynamics import (COP, HD, XI, X, cmp_rates_from_hdot, discretize, euler_matrices,
+from drake_dcm.model.dynamics import (COP, HD, XI, X, cmp_rates_from_hdot, discretize, euler_matrices,
                                 hdot_from_cmp_rates)
 
 

@@ -1,7 +1,7 @@
 import numpy as np
 import pytest
 
-from drake_dcm.gait import FootstepPlan, convex_hull, distance_outside, project_to_polygon
+from drake_dcm.model.gait import FootstepPlan, convex_hull, distance_outside, project_to_polygon
 
 
 @pytest.fixture

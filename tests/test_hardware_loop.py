@@ -13,15 +13,18 @@ import pytest
 from pydrake.lcm import DrakeLcm
 
 from drake_dcm import robot
-from drake_dcm.cli import UserError
-from drake_dcm.diagrams.humanoid_sim import humanoid_scenario, run_humanoid
-from drake_dcm.gait import FootstepPlan
-from drake_dcm.lcm_processes import ControllerProcess, open_lcm, run_lockstep
+from drake_dcm.errors import UserError
+from drake_dcm.config.humanoid import humanoid_scenario
+from drake_dcm.simulation.humanoid import run_humanoid
+from drake_dcm.model.gait import FootstepPlan
+from drake_dcm.apps.controller_process import ControllerProcess
+from drake_dcm.lcm_io.bridge import open_lcm
+from drake_dcm.simulation.lockstep import run_lockstep
 from drake_dcm.lcmtypes import robot_command_t
-from drake_dcm.scenario import load_scenario
-from drake_dcm.systems import lcm_faults as faults
-from drake_dcm.systems.lcm_faults import StreamFaults
-from drake_dcm.systems.lcm_robot_interface import JointMap, state_message
+from drake_dcm.config.load import load_scenario
+from drake_dcm.lcm_io import faults
+from drake_dcm.lcm_io.faults import StreamFaults
+from drake_dcm.lcm_io.joint_map import JointMap, state_message
 
 
 def _short():
@@ -52,7 +55,7 @@ def reference():
 
 
 def test_controller_subdiagram_has_one_input():
-    from drake_dcm.diagrams.hardware import build_hardware
+    from drake_dcm.stations.hardware_station import build_hardware
     diagram, parts = build_hardware(_short(), DrakeLcm("memq://"))
     ctl = parts["controller_diagram"]
     assert ctl.num_input_ports() == 1 and ctl.get_input_port(0).get_name() == "plant_state"

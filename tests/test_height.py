@@ -2,7 +2,7 @@ import math
 
 import numpy as np
 
-from drake_dcm.height import HeightPlan
+from drake_dcm.model.height import HeightPlan
 
 
 def test_constant_height_omega_is_exact():

@@ -10,10 +10,11 @@ stepping or by the upper body's angular momentum, as the MPC chooses).
 import numpy as np
 import pytest
 
-from drake_dcm.diagrams.humanoid_sim import (humanoid_scenario, humanoid_summary,
-                                             run_humanoid, touchdown_errors)
-from drake_dcm.gait import FootstepPlan
-from drake_dcm.scenario import load_scenario
+from drake_dcm.config.humanoid import humanoid_scenario
+from drake_dcm.evaluation.humanoid_metrics import humanoid_summary, touchdown_errors
+from drake_dcm.simulation.humanoid import run_humanoid
+from drake_dcm.model.gait import FootstepPlan
+from drake_dcm.config.load import load_scenario
 
 
 def _short(push):
@@ -54,21 +55,23 @@ def test_humanoid_walks_paper_comparison(push):
 
 def test_verdict_lean_matches_full_run():
     """run_humanoid_verdict (no probe, no loggers: the sweep back end) on the short walk."""
-    from drake_dcm.diagrams.humanoid_sim import captured, run_humanoid_verdict
+    from drake_dcm.evaluation.humanoid_metrics import captured
+    from drake_dcm.simulation.humanoid import run_humanoid_verdict
     s = _short(push=False)
     recovered, fell_at = run_humanoid_verdict(s)
     assert recovered and fell_at is None
     plan = FootstepPlan.from_scenario(humanoid_scenario(s)[0])
-    ok, out, speed = captured(plan, [0.6, 0.1, 0.0], [0.6, -0.1, 0.0], [0.6, 0.0], [0.0, 0.0])
+    v = s.humanoid.verdict
+    ok, out, speed = captured(plan, [0.6, 0.1, 0.0], [0.6, -0.1, 0.0], [0.6, 0.0], [0.0, 0.0], v)
     assert ok and out == 0.0 and speed == 0.0
-    ok, out, _ = captured(plan, [0.6, 0.1, 0.0], [0.6, -0.1, 0.0], [0.8, 0.0], [0.0, 0.0])
+    ok, out, _ = captured(plan, [0.6, 0.1, 0.0], [0.6, -0.1, 0.0], [0.8, 0.0], [0.0, 0.0], v)
     assert not ok and out > 0.05
 
 
 def test_early_capture_stop_matches_the_full_verdict():
     """The sweep's early stop (captured in the final stance) on the pushed walk: same
     verdict as the run to the end, reached before the end."""
-    from drake_dcm.diagrams import humanoid_sim as hs
+    from drake_dcm.simulation import humanoid as hs
     s = _short(push=True)
     s.sim.settle_time = 1.0
     stops = []

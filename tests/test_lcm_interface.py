@@ -14,12 +14,16 @@ from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_dcm import robot
 from drake_dcm.lcmtypes import robot_command_t
-from drake_dcm.systems import lcm_faults as faults
-from drake_dcm.systems.lcm_robot_interface import (
-    MODE_DAMPING, MODE_HOLD, MODE_NORMAL, REJECT_KINDS, ControllerStatusEncoder,
-    JointMap, RawLcmMessage, RobotCommandDecoder, RobotCommandEncoder, RobotStateDecoder,
-    RobotStateEncoder, add_robot_lcm_driver, add_robot_lcm_interface, make_raw_publisher,
-    make_raw_subscriber, state_message)
+from drake_dcm.lcm_io import faults
+from drake_dcm.lcm_io.validation import MODE_DAMPING, MODE_HOLD, MODE_NORMAL, REJECT_KINDS
+from drake_dcm.systems.lcm.controller_status_encoder import ControllerStatusEncoder
+from drake_dcm.lcm_io.joint_map import JointMap, state_message
+from drake_dcm.lcm_io.raw import RawLcmMessage, make_raw_publisher, make_raw_subscriber
+from drake_dcm.systems.lcm.robot_command_decoder import RobotCommandDecoder
+from drake_dcm.systems.lcm.robot_command_encoder import RobotCommandEncoder
+from drake_dcm.systems.lcm.robot_state_decoder import RobotStateDecoder
+from drake_dcm.systems.lcm.robot_state_encoder import RobotStateEncoder
+from drake_dcm.stations.lcm_interface import add_robot_lcm_driver, add_robot_lcm_interface
 
 N = robot.NUM_JOINTS
 
@@ -192,7 +196,7 @@ def test_invalid_state_rejected_counted_last_valid_held(plant, jmap, case, caplo
     x_good, x_bad = make_x(plant, 1), make_x(plant, 2)
     rig.send(state_message(jmap, x_good, 1000, 1))
     kind, bad = _faulty(jmap, x_bad)[case]
-    with caplog.at_level(logging.WARNING, "drake_dcm.systems.lcm_robot_interface"):
+    with caplog.at_level(logging.WARNING, "drake_dcm.lcm"):
         rig.send(bad)
         rig.send(bad if isinstance(bad, bytes) else faults.with_seq(bad, 11))
     assert rig.counts() == {kind: 2}

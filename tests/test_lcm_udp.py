@@ -3,7 +3,7 @@ import time
 
 import pytest
 
-from drake_dcm.lcm_udp import UdpmBus, parse_udpm_url
+from drake_dcm.lcm_io.udp import UdpmBus, parse_udpm_url
 
 URL = "udpm://239.255.76.67:7667?ttl=0"
 

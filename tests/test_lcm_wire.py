@@ -4,7 +4,7 @@ import pytest
 
 from drake_dcm import robot
 from drake_dcm.lcmtypes import robot_command_t, robot_state_t
-from drake_dcm.systems.lcm_wire import COMMAND, STATE, WireError, block_names, name_block
+from drake_dcm.lcm_io.wire import COMMAND, STATE, WireError, block_names, name_block
 
 NAMES = list(robot.JOINT_NAMES)
 N = len(NAMES)

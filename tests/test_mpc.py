@@ -4,11 +4,11 @@ import dataclasses as dc
 import numpy as np
 import pytest
 
-from drake_dcm.diagrams.lipm import run_lipm
-from drake_dcm.dynamics import COP, HD, H, XI, X
-from drake_dcm.mpc import SparseDcmMpc
-from drake_dcm.results import make_log, summarize
-from drake_dcm.tick import FALLBACK, OK, MpcTick
+from drake_dcm.simulation.lipm import run_lipm
+from drake_dcm.model.dynamics import COP, HD, H, XI, X
+from drake_dcm.mpc.sparse_qp import SparseDcmMpc
+from drake_dcm.evaluation.results import make_log, summarize
+from drake_dcm.mpc.tick import FALLBACK, OK, MpcTick
 
 
 def test_terminal_equalities_hold(comparison):
@@ -52,7 +52,7 @@ def _run(s, mode, force):
 
 @pytest.fixture(scope="module")
 def four_modes():
-    from drake_dcm.scenario import load_scenario
+    from drake_dcm.config.load import load_scenario
     s = load_scenario("paper_comparison")
     s.sim.settle_time = 0.8
     s.mpc.horizon_samples = 50
@@ -105,7 +105,7 @@ class _FailingMpc(SparseDcmMpc):
 def test_failed_solve_uses_previous_plan_shifted(comparison):
     def factory():
         return _FailingMpc(tick.builder.N, tick.builder.m, tick.builder.Tk, comparison.mpc.weights,
-                           tick.builder.mg, comparison.mpc.osqp_eps)
+                           tick.builder.mg, comparison.mpc.solver.eps)
 
     tick = MpcTick(comparison, mpc_factory=lambda: None)
     tick.mpc = factory()
@@ -124,10 +124,10 @@ def test_failed_solve_uses_previous_plan_shifted(comparison):
 def test_time_limited_solves_never_leave_a_bad_command(monkeypatch):
     """The real-time controller's OSQP time limit: a limit too short to converge makes
     the ticks stop early; each is accepted or falls back, and the outputs stay finite."""
-    from drake_dcm.bench import configure, record_states
-    from drake_dcm.mpc import SparseDcmMpc
-    from drake_dcm.scenario import load_scenario
-    from drake_dcm.tick import FALLBACK, OK, MpcTick
+    from drake_dcm.apps.bench import configure, record_states
+    from drake_dcm.mpc.sparse_qp import SparseDcmMpc
+    from drake_dcm.config.load import load_scenario
+    from drake_dcm.mpc.tick import FALLBACK, OK, MpcTick
     s = configure(load_scenario("paper_comparison"), 30, 3)
     s.sim.settle_time = 0.0
     times, states = record_states(s)
@@ -154,7 +154,7 @@ def test_active_row_scaling_speeds_up_the_hard_ticks(comparison, monkeypatch):
     many samples and ADMM crawls. Scaling the active inequality rows (a larger rho where
     constraints bind) must cut the iteration-capped ticks and leave no fallback, on the
     same recorded states. Iteration counts are deterministic: this is not a timing test."""
-    from drake_dcm.bench import record_states
+    from drake_dcm.apps.bench import record_states
     s = dc.replace(comparison, push=dc.replace(comparison.push, force=[-650.0, 0.0]),
                    mpc=dc.replace(comparison.mpc, horizon_samples=100))
     _admm_only(monkeypatch)
@@ -177,8 +177,8 @@ def test_admm_phases_continue_one_run(monkeypatch):
     the same relaxation and check interval gives, bit for bit, the decisions of a single
     phase (rho adaptation off: OSQP counts its interval per solve call), and the first
     phase's settings are back after every tick."""
-    from drake_dcm.bench import configure, record_states
-    from drake_dcm.scenario import load_scenario
+    from drake_dcm.apps.bench import configure, record_states
+    from drake_dcm.config.load import load_scenario
     s = configure(load_scenario("paper_comparison"), 30, 3)
     s.push.force = [0.0, 0.0]
     times, states = record_states(s)

@@ -10,12 +10,12 @@ import dataclasses as dc
 import numpy as np
 import pytest
 
-from drake_dcm.bench import configure, record_states, replay
-from drake_dcm.dynamics import COP, HD
-from drake_dcm.mpc import SparseDcmMpc
-from drake_dcm.mpc_problem import _build_reference
-from drake_dcm.scenario import load_scenario
-from drake_dcm.tick import MpcTick
+from drake_dcm.apps.bench import configure, record_states, replay
+from drake_dcm.model.dynamics import COP, HD
+from drake_dcm.mpc.sparse_qp import SparseDcmMpc
+from drake_dcm.mpc.problem import _build_reference
+from drake_dcm.config.load import load_scenario
+from drake_dcm.mpc.tick import MpcTick
 
 TOL = 1e-4
 
@@ -89,7 +89,7 @@ def test_persistent_backend_equals_drake_backend(recorded):
     s, times, states = recorded
     tick, seq = _tickdata_sequence(s, times, states)
     b = tick.builder
-    fast = SparseDcmMpc(b.N, b.m, b.Tk, s.mpc.weights, b.mg, s.mpc.osqp_eps)
+    fast = SparseDcmMpc(b.N, b.m, b.Tk, s.mpc.weights, b.mg, s.mpc.solver.eps)
     slow = SparseDcmMpc(b.N, b.m, b.Tk, s.mpc.weights, b.mg, 1e-7, backend="drake")
     active = 0
     for d in seq:
@@ -144,8 +144,8 @@ def test_osqp_scaled_workspace_equals_the_program(recorded):
 def test_folded_slots_solve_the_same_problem(recorded):
     """Step adjustment off: folding the fixed slots into the constants changes no decision
     (condensed oracle on both forms), and the fast folded tick matches the oracle."""
-    from drake_dcm.mpc_condensed import CondensedDcmMpc
-    from drake_dcm.mpc_problem import fold_fixed_slots
+    from drake_dcm.mpc.condensed import CondensedDcmMpc
+    from drake_dcm.mpc.problem import fold_fixed_slots
     s, times, states = recorded
     s = dc.replace(s, mpc=dc.replace(s.mpc, mode="cop+cmp"))
     tick, seq = _tickdata_sequence(s, times[:12], states[:12])

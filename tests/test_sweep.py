@@ -4,9 +4,9 @@ import time
 
 import pytest
 
-import drake_dcm.sweep as sw
-from drake_dcm.cli import main
-from drake_dcm.scenario import load_scenario
+import drake_dcm.apps.sweep as sw
+from drake_dcm.apps.cli import main
+from drake_dcm.config.load import load_scenario
 
 
 def _stub(threshold, holes=()):
@@ -129,7 +129,7 @@ def test_dask_local_cluster_gives_the_local_table(scenario):
 def test_early_capture_stop_gives_the_full_run_verdict(scenario):
     """The sweep's lean run stops once the DCM is inside the final support polygon; on
     cases at the edge of recovery it must give the verdict of the run to the end."""
-    from drake_dcm.diagrams.lipm import run_lipm_verdict
+    from drake_dcm.simulation.lipm import run_lipm_verdict
     # cop+steps+cmp 380 N toward the stance side falls at 3.55 s, after the first capture
     # check (at the last touchdown, 3.2 s): the rule must not call it captured. (Such
     # edge cases change with any change of the MPC's numerics: pick another from a sweep.)
@@ -150,7 +150,7 @@ def test_early_capture_stop_gives_the_full_run_verdict(scenario):
 def _restored_and_full(s, cases):
     """Each case through one SharedPrefix (continued from a copy of the pre-push state)
     and as a full run; and the MPC failures of the restored runs."""
-    from drake_dcm.diagrams.lipm import SharedPrefix, run_lipm_verdict
+    from drake_dcm.simulation.lipm import SharedPrefix, run_lipm_verdict
     prefix = SharedPrefix()
     pairs, failures = [], 0
     for c in cases:
@@ -168,7 +168,7 @@ def test_prefix_restored_verdicts_equal_full_runs(scenario, monkeypatch):
     verdict of their full run: recovered, fell_at, t_end. Then again with the active-set
     solves off and capped ADMM iterates refused, so that ticks fall back and the next
     ones restart ADMM from its last iterate (state a restored copy must carry too)."""
-    from drake_dcm.mpc import SparseDcmMpc
+    from drake_dcm.mpc.sparse_qp import SparseDcmMpc
     st = scenario.push.start
     cases = [sw.Case("cop+steps+cmp", "fwd", st, f) for f in (620.0, 630.0, 635.0, 645.0)]
     cases += [sw.Case("cop+steps+cmp", "back", st, 0.0), sw.Case("cop+steps+cmp", "fwd", st, 0.0),

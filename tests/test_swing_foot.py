@@ -2,8 +2,8 @@
 import numpy as np
 import pytest
 
-from drake_dcm.gait import FootstepPlan
-from drake_dcm.systems.swing_foot import BUMP_PEAK, SwingFootTrajectory, swing_point
+from drake_dcm.model.gait import FootstepPlan
+from drake_dcm.systems.swing_foot_trajectory import BUMP_PEAK, SwingFootTrajectory, swing_point
 
 STEPS = [("left", [0.3, 0.1]), ("right", [0.6, -0.1]), ("left", [0.6, 0.1])]
 

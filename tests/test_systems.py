@@ -5,12 +5,12 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from drake_dcm.gait import FootstepPlan, distance_outside
-from drake_dcm.height import HeightPlan
-from drake_dcm.systems.dcm_mpc import DcmMpcController
+from drake_dcm.model.gait import FootstepPlan, distance_outside
+from drake_dcm.model.height import HeightPlan
+from drake_dcm.systems.dcm_mpc_controller import DcmMpcController
 from drake_dcm.systems.lipm_plant import LipmPlant
-from drake_dcm.systems.push import PushDisturbance
-from drake_dcm.tick import BAD_STATE, OK, MpcTick
+from drake_dcm.systems.push_disturbance import PushDisturbance
+from drake_dcm.mpc.tick import BAD_STATE, OK, MpcTick
 
 
 def _plant(s):
@@ -138,7 +138,7 @@ def test_push_force_is_a_context_parameter():
 
 
 def _closed_loop(s, block):
-    from drake_dcm.diagrams.lipm import build_lipm
+    from drake_dcm.stations.lipm_station import build_lipm
     diagram, parts = build_lipm(s, log=False, block=block)
     sim = Simulator(diagram)
     plant = parts["plant"]

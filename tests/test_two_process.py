@@ -26,7 +26,7 @@ def _cli():
     exe = shutil.which("drake-dcm")
     if exe and subprocess.run([exe, "controller", "--help"], capture_output=True).returncode == 0:
         return [exe]
-    return [sys.executable, "-m", "drake_dcm.cli"]
+    return [sys.executable, "-m", "drake_dcm.apps.cli"]
 
 
 def _multicast_route():

@@ -351,11 +351,11 @@ def test_desired_h_equal_to_measured_momentum_stops_the_damping(standing):
 def test_controller_subdiagram_feeds_desired_h():
     """The shared controller subdiagram wires the MPC's desired_h (H_x, H_y) as
     (H_x, H_y, 0) to the WBC's desired_h (gain 0 with use_desired_h False)."""
-    from drake_dcm.diagrams.controller import add_walking_controller
-    from drake_dcm.diagrams.humanoid_sim import HumanoidOptions, humanoid_scenario
-    from drake_dcm.gait import FootstepPlan
-    from drake_dcm.height import HeightPlan
-    from drake_dcm.scenario import load_scenario
+    from drake_dcm.stations.walking_controller import add_walking_controller
+    from drake_dcm.config.humanoid import humanoid_scenario
+    from drake_dcm.model.gait import FootstepPlan
+    from drake_dcm.model.height import HeightPlan
+    from drake_dcm.config.load import load_scenario
     s, _ = humanoid_scenario(load_scenario("paper_comparison"))
     plan = FootstepPlan.from_scenario(s)
     height = HeightPlan.from_scenario(s, plan)
@@ -363,8 +363,8 @@ def test_controller_subdiagram_feeds_desired_h():
     robot.add_humanoid(plant)
     plant.Finalize()
     for use, gain in ((True, 1.0), (False, 0.0)):
-        ctl, parts = add_walking_controller(DiagramBuilder(), s, plant, plan, height,
-                                            HumanoidOptions(use_desired_h=use))
+        s.humanoid.use_desired_h = use
+        ctl, parts = add_walking_controller(DiagramBuilder(), s, plant, plan, height)
         mpc, h3, wbc = parts["controller"], parts["h3"], parts["wbc"]
         assert ctl.AreConnected(mpc.GetOutputPort("desired_h"), h3.get_input_port())
         assert ctl.AreConnected(h3.get_output_port(), wbc.GetInputPort("desired_h"))

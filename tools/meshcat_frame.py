@@ -25,8 +25,8 @@ import numpy as np
 def write_frame_html(scenario: str, t_frame: float, html: str, camera=None, target=None) -> None:
     from pydrake.geometry import StartMeshcat
 
-    from drake_dcm.diagrams.humanoid_sim import run_humanoid
-    from drake_dcm.scenario import load_scenario
+    from drake_dcm.simulation.humanoid import run_humanoid
+    from drake_dcm.config.load import load_scenario
 
     s = load_scenario(scenario)
     meshcat = StartMeshcat()

@@ -6,8 +6,8 @@ import argparse
 
 import numpy as np
 
-from drake_dcm.bench import record_states
-from drake_dcm.scenario import load_scenario
+from drake_dcm.apps.bench import record_states
+from drake_dcm.config.load import load_scenario
 
 
 def main():

@@ -13,15 +13,13 @@ It prints the number that did not fall and lists the falls. Deterministic: the s
 tuning gives the same score on any machine (no real time, no time limits).
 
     python tools/robustness_score.py                          # the shipped tuning
-    python tools/robustness_score.py --wbc w_hdot=3,k_ang_momentum=3 --options swing_apex=0.08
+    python tools/robustness_score.py --set humanoid.wbc.w_hdot=3 --set humanoid.swing.apex=0.08
 
-``--wbc``: WbcParams fields over ``humanoid_wbc_params()``; ``--options``: HumanoidOptions
-fields. Values are numbers. About 90 s on 2 cores.
+``--set PATH=VALUE``: a scenario setting applied to every case. About 90 s on 2 cores.
 """
 from __future__ import annotations
 
 import argparse
-import dataclasses as dc
 import sys
 from multiprocessing import Pool
 
@@ -34,56 +32,40 @@ CASES = ([("in-process", "paper_fig2", (f, 0.0), 0.0) for f in (0.0, 250.0, 300.
          + [("lock-step", "paper_comparison", (220.0, 0.0), lat) for lat in (0.0, 0.004, 0.008)])
 
 
-def _pairs(text: str, what: str, cls) -> dict:
-    names = {f.name for f in dc.fields(cls)}
-    out = {}
-    for item in filter(None, (text or "").split(",")):
-        key, sep, value = item.partition("=")
-        if not sep or key not in names:
-            raise SystemExit(f"error: {what}: {item!r} is not NAME=NUMBER with NAME a "
-                             f"{cls.__name__} field")
-        try:
-            out[key] = float(value)
-        except ValueError:
-            raise SystemExit(f"error: {what}: {key}={value!r} is not a number") from None
-    return out
-
-
 def _run(job):
-    kind, name, force, latency, wbc, options = job
-    from drake_dcm.diagrams.humanoid_sim import (HumanoidOptions, humanoid_wbc_params,
-                                                 run_humanoid_verdict)
-    from drake_dcm.lcm_processes import run_lockstep
-    from drake_dcm.scenario import load_scenario
-    from drake_dcm.systems.lcm_faults import StreamFaults
-    opt = HumanoidOptions(wbc=dc.replace(humanoid_wbc_params(), **wbc), **options)
-    s = load_scenario(name)
+    kind, name, force, latency, settings = job
+    from drake_dcm.simulation.humanoid import run_humanoid_verdict
+    from drake_dcm.simulation.lockstep import run_lockstep
+    from drake_dcm.config.load import load_scenario, with_settings
+    from drake_dcm.lcm_io.faults import StreamFaults
+    s = with_settings(load_scenario(name), settings)
     s.push.force = list(force)
     if kind == "in-process":
-        return run_humanoid_verdict(s, opt)[1]      # the sweep's lean run: fell_at or None
+        return run_humanoid_verdict(s)[1]      # the sweep's lean run: fell_at or None
     t_end = 6.0 if name == "paper_fig2" else 4.5
-    rob, _ = run_lockstep(s, t_end, faults=StreamFaults(latency=latency) if latency else None,
-                          options=opt)
+    rob, _ = run_lockstep(s, t_end, faults=StreamFaults(latency=latency) if latency else None)
     return rob.fell_at
 
 
 def main(argv=None) -> int:
-    from drake_dcm.diagrams.humanoid_sim import HumanoidOptions
-    from drake_dcm.systems.whole_body_controller import WbcParams
+    from drake_dcm.config.load import load_scenario, with_settings
+    from drake_dcm.errors import UserError
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    p.add_argument("--wbc", default="", help="WbcParams overrides, NAME=NUMBER,...")
-    p.add_argument("--options", default="", help="HumanoidOptions overrides, NAME=NUMBER,...")
+    p.add_argument("--set", action="append", default=[], metavar="PATH=VALUE",
+                   help="a scenario setting for every case, e.g. humanoid.wbc.w_hdot=3")
     p.add_argument("--workers", type=int, default=2)
     a = p.parse_args(argv)
     if a.workers < 1:
         raise SystemExit(f"error: --workers: must be >= 1, got {a.workers}")
-    wbc, options = _pairs(a.wbc, "--wbc", WbcParams), _pairs(a.options, "--options",
-                                                             HumanoidOptions)
-    jobs = [c + (wbc, options) for c in CASES]
+    try:
+        with_settings(load_scenario("paper_comparison"), a.set)
+    except UserError as e:
+        raise SystemExit(f"error: {e}")
+    jobs = [c + (tuple(a.set),) for c in CASES]
     with Pool(a.workers) as pool:
         falls = pool.map(_run, jobs, chunksize=1)
     survived = sum(f is None for f in falls)
-    print(f"survived {survived} of {len(CASES)}  (--wbc {a.wbc or '-'} --options {a.options or '-'})")
+    print(f"survived {survived} of {len(CASES)}  (--set {' '.join(a.set) or '-'})")
     for (kind, name, force, lat), f in zip(CASES, falls):
         if f is not None:
             print(f"  fell at {f:.3f} s: {kind} {name} push {force[0]:g},{force[1]:g} N, "

@@ -42,11 +42,11 @@ import math
 import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
-from ..dynamics import cmp_rates_xy, hdot_xy
-from ..gait import FootstepPlan, closest_point, polygon_edges
-from ..height import HeightPlan
-from ..scenario import Scenario
-from .push import force3, push_active
+from drake_dcm.model.dynamics import cmp_rates_xy, hdot_xy
+from drake_dcm.model.gait import FootstepPlan, closest_point, polygon_edges
+from drake_dcm.model.height import HeightPlan
+from drake_dcm.config.scenario import Scenario
+from drake_dcm.systems.push_disturbance import force3, push_active
 
 COM, VEL, HM, COP_, CMP_, HD_, FELL = (slice(0, 2), slice(2, 4), slice(4, 6), slice(6, 8),
                                        slice(8, 10), slice(10, 12), slice(12, 14))

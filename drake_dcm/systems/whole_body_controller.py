@@ -242,7 +242,7 @@ class WholeBodyController(LeafSystem):
         self._g = np.asarray(plant.gravity_field().gravity_vector())
         self._world = plant.world_frame()
         self._feet = robot.foot_frames(plant)
-        self._corners = robot.sole_corners(self._p.contact_half_size)
+        self._corners = robot.sole_corners(self._p.contact_half_size or None)
         self._pelvis = plant.GetBodyByName(robot.PELVIS_BODY).body_frame()
         self._torso = plant.GetBodyByName(robot.TORSO_BODY).body_frame()
         # joint velocity indices / damping / effort limits, actuator order

@@ -1,0 +1,241 @@
+"""ControllerProcess: the walking controller behind LCM and its loop (start-up, pacing, re-arm, counters)."""
+from __future__ import annotations
+
+import sys
+import time
+
+import numpy as np
+
+from drake_dcm.apps.process_common import (CHUNK, FIRST_STATE_TIMEOUT, MAX_LEAD, PACE_STEP, START_GRACE,
+                                           _cpu_per_sim_s, _ms)
+from drake_dcm.errors import UserError
+from drake_dcm.lcm_io.bridge import pump
+from drake_dcm.lcm_io.validation import MODE_NORMAL
+from drake_dcm.lcm_io.wire import COMMAND, STATE, WireError
+from drake_dcm.stations.hardware_station import (COMMAND_CHANNEL, REARM_CHANNEL, STATE_CHANNEL,
+                                                 WATCHDOG_TIMEOUT)
+
+
+class ControllerProcess:
+    """The controller side: build_hardware + its loop (first-state wait, re-arm,
+    counters). Usable in-process (``memq://``) by tests: ``wait_first_state``,
+    ``start``, ``advance_to``, ``rearm``, ``counters``. ``log`` False (``controller``
+    without ``--log``): only the logger the counters need."""
+
+    def __init__(self, scenario, lcm, watchdog_timeout=WATCHDOG_TIMEOUT, auto_rearm=False,
+                 realtime_rate=None, scenario_ref=None, pace_to_robot=None,
+                 max_lead=MAX_LEAD, bridge=None, log=True):
+        from pydrake.systems.analysis import Simulator
+        from drake_dcm.stations.hardware_station import build_hardware
+        self.lcm, self.bridge = lcm, bridge
+        self.scenario_ref = scenario_ref or scenario.name
+        self.diagram, self.parts = build_hardware(scenario, lcm,
+                                                  watchdog_timeout=watchdog_timeout, log=log)
+        self.decoder = self.parts["decoder"]
+        self.auto_rearm = auto_rearm
+        self.sim = Simulator(self.diagram)
+        if realtime_rate:
+            self.sim.set_target_realtime_rate(realtime_rate)
+        self.root = self.sim.get_mutable_context()
+        self.started = False
+        self._first = None
+        self._rearm_requests = 0
+        self.rearms = 0
+        self.trips = []                # controller times of watchdog trips
+        self.state_seqs = []           # seq of every state message seen on the bus
+        self.state_rx_wall = {}        # utime -> wall time of receipt
+        self.commands = 0
+        self.damping_commands = 0
+        self.lcm.Subscribe(STATE_CHANNEL, self._on_state)
+        self.lcm.Subscribe(REARM_CHANNEL, self._on_rearm)
+        self.lcm.Subscribe(COMMAND_CHANNEL, self._on_command)
+        self.command_latency_wall = []  # publish (wall) - receipt of the state answered
+        self.realtime_rate = realtime_rate or 0.0
+        self.pace_to_robot = bool(realtime_rate) if pace_to_robot is None else pace_to_robot
+        self.max_lead = float(max_lead)
+        self._utime0 = None
+        self.robot_time = 0.0          # newest robot utime seen, from the first one [s]
+        self.last_state_wall = None
+        self.paced_wall = 0.0          # wall time spent waiting for the robot's clock
+
+    # -- bus taps ---------------------------------------------------------------
+    def _on_state(self, data):
+        # the wire layout only: the decoder validates and decodes the newest state
+        try:
+            (utime, seq), *_ = STATE.parse(data)
+        except WireError:       # counted by the decoder
+            return
+        self.state_seqs.append(seq)
+        now = time.monotonic()
+        self.state_rx_wall[utime] = now
+        if self.started:
+            if self._utime0 is None:
+                self._utime0 = utime
+            self.robot_time = max(self.robot_time, (utime - self._utime0) * 1e-6)
+            self.last_state_wall = now
+        if len(self.state_rx_wall) > 50000:
+            self.state_rx_wall.pop(next(iter(self.state_rx_wall)))
+        if self._first is None:
+            self._first = data
+
+    def _on_rearm(self, data):
+        self._rearm_requests += 1
+
+    def _on_command(self, data):
+        # our own commands (udpm loops back; memq delivers to every subscriber)
+        try:
+            _, _, state_utime = COMMAND.header(data)
+        except WireError:
+            return
+        self.commands += 1
+        if data[-1] != MODE_NORMAL:     # the mode is the last byte
+            self.damping_commands += 1
+        t_rx = self.state_rx_wall.get(state_utime)
+        if t_rx is not None and self.started and state_utime > 0:
+            self.command_latency_wall.append(time.monotonic() - t_rx)
+
+    # -- start-up ---------------------------------------------------------------
+    def wait_first_state(self, timeout=FIRST_STATE_TIMEOUT, interrupt=None):
+        """Block until a valid robot state arrived (UserError on a joint-name mismatch
+        or after ``timeout`` s wall), load it into the decoder and start the clock."""
+        from drake_dcm.lcm_io.joint_map import JointMap
+        from drake_dcm.lcm_io.validation import parse, Rejected
+        jm = JointMap(self.parts["plant"])
+        t0 = time.monotonic()
+        while True:
+            while self._first is None:
+                if time.monotonic() - t0 > timeout:
+                    raise UserError(f"no robot state on {STATE_CHANNEL} within {timeout:g} s "
+                                      f"(is robot-sim running on the same LCM URL?)")
+                if interrupt is not None and interrupt.hit:
+                    raise KeyboardInterrupt
+                pump(self.lcm, self.bridge, 10)
+            data, self._first = self._first, None
+            try:
+                (utime, _), n, block, _, _ = parse(STATE, data)
+                jm.wire_order(n, block)
+            except Rejected as rej:
+                if rej.kind in ("joint_count", "unknown_joint"):
+                    raise UserError(
+                        f"the robot's joints do not match the model: {rej} (robot sends "
+                        f"{n} joints, the model has {jm.n})")
+                continue
+            if self.decoder.preload(self.root, data):
+                self._utime0 = utime
+                break
+        self.sim.Initialize()
+        self.started = True
+        self.wall_start = time.monotonic()
+        self.cpu_start = time.process_time()
+
+    # -- running ----------------------------------------------------------------
+    def tripped(self) -> bool:
+        return self.decoder.is_tripped(self.root)
+
+    def rearm(self):
+        self.decoder.rearm(self.root)
+        self.rearms += 1
+
+    def _publish_metadata(self):
+        from drake_dcm.apps.plot_log import METADATA_CHANNEL
+        self.lcm.Publish(METADATA_CHANNEL, str(self.scenario_ref).encode())
+        self._meta_t = self.root.get_time()
+
+    def _poll_trips(self, mem):
+        while mem.trips > len(self.trips):
+            self.trips.append(mem.last_trip_time)
+
+    def _poll(self):
+        if self.root.get_time() - getattr(self, "_meta_t", -1e9) >= 1.0:
+            self._publish_metadata()
+        mem = self.decoder._mem(self.decoder.GetMyContextFromRoot(self.root))
+        self._poll_trips(mem)
+        tripped = bool(mem.tripped)
+        if tripped and self._rearm_requests:
+            self.rearm()
+        elif tripped and self.auto_rearm:
+            if self.root.get_time() - mem.last_valid_time <= self.decoder.timeout and \
+                    mem.accepted > 0:
+                self.rearm()
+        self._rearm_requests = 0
+
+    def _pace(self):
+        """Do not run ahead of the robot's clock (newest state time + ``max_lead``):
+        wait for fresh states, but at most half the watchdog timeout (wall, scaled by
+        the real-time rate) after the last one, so a dead stream still trips the
+        watchdog in (controller) time. Before the robot's clock starts (robot-sim's
+        hold re-sends t = 0) the wait is up to :data:`START_GRACE`: the robot's
+        start-up does not trip the watchdog."""
+        limit = 0.5 * self.decoder.timeout / max(self.realtime_rate, 1e-3)
+        if self.robot_time <= 0.0:      # the robot's clock has not started yet (hold)
+            limit = START_GRACE
+        t0 = time.monotonic()
+        while self.root.get_time() - self.robot_time > self.max_lead:
+            last = self.last_state_wall if self.last_state_wall is not None else t0
+            if time.monotonic() - last > limit:
+                break
+            pump(self.lcm, self.bridge, 1)
+        self.paced_wall += time.monotonic() - t0
+
+    def advance_to(self, t, interrupt=None):
+        step = PACE_STEP if self.pace_to_robot else CHUNK
+        next_poll = self.root.get_time()
+        while self.root.get_time() < t - 1e-9:
+            if interrupt is not None and interrupt.hit:
+                return False
+            if self.pace_to_robot:
+                self._pace()
+            pump(self.lcm, self.bridge)
+            self.sim.AdvanceTo(min(t, self.root.get_time() + step))
+            if self.root.get_time() >= next_poll - 1e-9:
+                self._poll()
+                next_poll = self.root.get_time() + CHUNK
+        return True
+
+    def counters(self) -> dict:
+        d = self.decoder
+        ctx = d.GetMyContextFromRoot(self.root)
+        mem = d._mem(ctx)
+        seqs = np.unique(np.asarray(self.state_seqs, int))
+        dropped = int(seqs[-1] - seqs[0] + 1 - len(seqs)) if len(seqs) else 0
+        enc = self.parts["encoder"]
+        emem = enc._mem(enc.GetMyContextFromRoot(self.root))
+        lg = self.parts["loggers"]["state_utime"].FindLog(self.root)
+        t, su = lg.sample_times(), lg.data()[0]
+        # Controller time minus the robot time of the state in use; both clocks count from
+        # the first state (the one the controller started from, _utime0).
+        ok = su > 0
+        age = (t[ok] - (su[ok] - self._utime0) * 1e-6 if np.any(ok) and self._utime0 is not None
+               else np.zeros(0))
+        wall = time.monotonic() - getattr(self, "wall_start", time.monotonic())
+        self._poll_trips(mem)
+        return dict(t=self.root.get_time(), states_seen=len(self.state_seqs),
+                    states_accepted=int(mem.accepted), dropped=dropped,
+                    rejected=d.rejection_counts(self.root), watchdog_trips=len(self.trips),
+                    trip_times=[round(x, 4) for x in self.trips], rearms=self.rearms,
+                    tripped_now=bool(mem.tripped), commands_sent=int(emem.seq),
+                    commands_damping=self.damping_commands,
+                    nan_commands=int(emem.nan_count), clipped_commands=int(emem.clip_count),
+                    latency_wall=np.asarray(self.command_latency_wall),
+                    state_age=age,
+                    realtime_factor=self.root.get_time() / max(wall, 1e-9),
+                    cpu_per_sim_s=_cpu_per_sim_s(self),
+                    paced_wall_s=self.paced_wall)
+
+    def print_counters(self, file=sys.stdout):
+        c = self.counters()
+        rej = {k: v for k, v in c["rejected"].items() if v}
+        print(f"controller: t = {c['t']:.3f} s (real-time factor {c['realtime_factor']:.2f}, "
+              f"CPU {c['cpu_per_sim_s']:.2f} s per s); "
+              f"states seen {c['states_seen']}, accepted {c['states_accepted']} (the rest "
+              f"superseded by a newer one before use), dropped {c['dropped']}, rejected "
+              f"{sum(rej.values())} {rej}; watchdog trips "
+              f"{c['watchdog_trips']} at {c['trip_times']} s, re-arms {c['rearms']}, "
+              f"tripped now {int(c['tripped_now'])}; commands sent {c['commands_sent']} "
+              f"(damping {c['commands_damping']}, non-finite {c['nan_commands']}, clipped "
+              f"{c['clipped_commands']})", file=file)
+        print(f"controller: state receipt -> command sent (wall): {_ms(c['latency_wall'])}; "
+              f"age of the state used (controller time): {_ms(c['state_age'])}; waited "
+              f"{c['paced_wall_s']:.2f} s (wall) for the robot's clock", file=file)
+        file.flush()
+

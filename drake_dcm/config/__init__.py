@@ -1,0 +1,1 @@
+"""The typed configuration: scenarios (:mod:`.scenario`), loaded by :mod:`.load`."""

@@ -1,0 +1,90 @@
+"""Documented, bounded configuration fields, and the checks that name a bad one.
+
+Every tunable is a dataclass field declared with :func:`param`: its default, a one-line
+description, its unit and its bounds live in one place. :func:`check_bounds` walks a
+loaded configuration and raises :class:`~drake_dcm.errors.ConfigError` naming the first
+field outside its bounds (``mpc.horizon_samples: must be <= 1000, got 100000``);
+:func:`describe` lists the fields for the manual (``drake-dcm fields``).
+"""
+from __future__ import annotations
+
+import dataclasses as dc
+import math
+import typing
+
+from drake_dcm.errors import ConfigError
+
+
+def param(default=dc.MISSING, doc: str = "", *, unit: str = "", gt=None, ge=None, lt=None,
+          le=None, choices=None, length=None, factory=None):
+    """A dataclass field with its description and bounds (see the module docstring).
+
+    ``gt``/``ge``/``lt``/``le`` bound a number (or every number of a list), ``choices``
+    a text, ``length`` a list's size. ``factory`` makes a mutable default."""
+    meta = dict(doc=doc, unit=unit, gt=gt, ge=ge, lt=lt, le=le, choices=choices, length=length)
+    if factory is not None:
+        return dc.field(default_factory=factory, metadata=meta)
+    if isinstance(default, (list, dict)) or dc.is_dataclass(default):
+        raise TypeError("mutable default: use factory=")
+    return dc.field(default=default, metadata=meta)
+
+
+def _fmt(v) -> str:
+    return f"{v:g}" if isinstance(v, float) else str(v)
+
+
+def _check_number(where, v, m):
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        return
+    if not math.isfinite(v):
+        raise ConfigError(f"{where}: must be finite, got {v}")
+    for key, ok, word in (("gt", lambda b: v > b, ">"), ("ge", lambda b: v >= b, ">="),
+                          ("lt", lambda b: v < b, "<"), ("le", lambda b: v <= b, "<=")):
+        b = m.get(key)
+        if b is not None and not ok(b):
+            raise ConfigError(f"{where}: must be {word} {_fmt(b)}, got {_fmt(v)}")
+
+
+def check_bounds(obj, path: str = "") -> None:
+    """Raise ConfigError naming the first field of ``obj`` (a dataclass tree) that is
+    outside the bounds its :func:`param` declares."""
+    for f in dc.fields(obj):
+        v = getattr(obj, f.name)
+        where = f"{path}.{f.name}" if path else f.name
+        m = f.metadata
+        if dc.is_dataclass(v):
+            check_bounds(v, where)
+            continue
+        if isinstance(v, list):
+            n = m.get("length")
+            if n is not None and len(v) != n:
+                raise ConfigError(f"{where}: expected {n} values, got {len(v)}")
+            for i, item in enumerate(v):
+                if dc.is_dataclass(item):
+                    check_bounds(item, f"{where}[{i}]")
+                else:
+                    _check_number(f"{where}[{i}]", item, m)
+            continue
+        if m.get("choices") is not None and v not in m["choices"]:
+            raise ConfigError(f"{where}: must be one of {', '.join(map(str, m['choices']))}, "
+                              f"got {v!r}")
+        _check_number(where, v, m)
+
+
+def describe(schema, path: str = "") -> list[tuple[str, str, str, str]]:
+    """(field path, default, unit, description) of every field of ``schema``, depth first."""
+    out = []
+    hints = typing.get_type_hints(schema)
+    for f in dc.fields(schema):
+        where = f"{path}.{f.name}" if path else f.name
+        t = hints[f.name]
+        if dc.is_dataclass(t):
+            out += describe(t, where)
+            continue
+        default = f.default if f.default is not dc.MISSING else (
+            f.default_factory() if f.default_factory is not dc.MISSING else "")
+        if isinstance(default, list) and default and dc.is_dataclass(default[0]):
+            default = [list(dc.astuple(d)) for d in default]
+        out.append((where, _fmt(default) if not isinstance(default, str) else default,
+                    f.metadata.get("unit", ""), f.metadata.get("doc", "")))
+    return out

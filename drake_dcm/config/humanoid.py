@@ -1,0 +1,75 @@
+"""The multibody humanoid's configuration: its walking controller and its verdict.
+
+``humanoid:`` in a scenario. The defaults are the shipped humanoid's
+(``drake_dcm/models/humanoid.sdf``) and what docs/RESULTS.md reports.
+"""
+
+import copy
+import dataclasses as dc
+
+from drake_dcm.config.fields import param
+from drake_dcm.config.wbc import WbcParams, walking_wbc_params
+
+
+@dc.dataclass
+class Swing:
+    """The swing-foot trajectory (:class:`~drake_dcm.systems.swing_foot_trajectory.SwingFootTrajectory`)."""
+    apex: float = param(0.06, "apex of the swing above the line lift-off -> touchdown", unit="m",
+                        ge=0.0, le=1.0)
+    touchdown_depth: float = param(0.005, "the target ends this far below the footstep (firm "
+                                   "contact)", unit="m", ge=0.0, le=0.1)
+    retarget_until: float = param(0.8, "swing phase after which the end point is frozen",
+                                  ge=0.0, le=1.0)
+
+
+@dc.dataclass
+class HumanoidVerdict:
+    """When a humanoid run counts as fallen, and as recovered."""
+    fall_pelvis_height: float = param(0.45, "a fall: the pelvis below this height", unit="m",
+                                      gt=0.0)
+    fall_tilt_deg: float = param(45.0, "a fall: the torso or pelvis tilted more than this from "
+                                 "vertical", unit="deg", gt=0.0, le=180.0)
+    capture_tolerance: float = param(0.03, "recovered: final DCM within this of the feet's "
+                                     "support polygon", unit="m", ge=0.0)
+    capture_speed: float = param(0.10, "recovered: final CoM speed below this", unit="m/s",
+                                 ge=0.0)
+    # the multibody touchdown transient (impact, weight transfer) outlasts the reduced
+    # model's; the humanoid sweep's early stop was validated with 0.3 s
+    capture_delay: float = param(0.3, "the sweep's early-stop check starts this long after the "
+                                 "last touchdown", unit="s", ge=0.0)
+
+
+@dc.dataclass
+class Humanoid:
+    """The multibody humanoid: plant contact, walking controller and verdict."""
+    max_com_height: float = param(0.80, "a scenario asking for a higher CoM runs at this height "
+                                  "(bent knees)", unit="m", gt=0.1)
+    ground_friction: float = param(0.8, "Coulomb friction of the ground", gt=0.0)
+    wbc_friction: float = param(0.7, "friction coefficient of the WBC's friction pyramids (a "
+                                "margin below the ground's)", gt=0.0)
+    dcm_gain: float = param(3.0, "k of the DCM tracking law, cmp = cmp_des + k (xi - xi_des)",
+                            ge=0.0)
+    wbc_period: float = param(0.002, "whole-body QP period (the plant steps at sim.plant_period)",
+                              unit="s", gt=0.0, le=0.1)
+    use_hdot: bool = param(True, "feed the MPC's Hdot to the WBC (else 0)")
+    use_desired_h: bool = param(True, "the WBC tracks the MPC's planned H (else damps H to 0)")
+    pin_landed_feet: bool = param(True, "the MPC's landed footholds are the measured landings")
+    respect_contact_size: bool = param(True, "the WBC's contact points at the corners of "
+                                       "gait.contact_size")
+    log_period: float = param(0.002, "period of the plant-side loggers", unit="s", gt=0.0, le=1.0)
+    swing: Swing = param(doc="", factory=Swing)
+    wbc: WbcParams = param(doc="the whole-body QP (defaults: the tuned walking set)",
+                           factory=walking_wbc_params)
+    verdict: HumanoidVerdict = param(doc="", factory=HumanoidVerdict)
+
+
+def humanoid_scenario(s):
+    """A copy of the scenario ``s`` the humanoid can run, and notes on what was changed."""
+    s = copy.deepcopy(s)
+    notes = []
+    top = s.humanoid.max_com_height
+    if s.height.com_height > top + 1e-9:
+        notes.append(f"height.com_height {s.height.com_height} m is not reachable with bent "
+                     f"knees by the humanoid model; run at {top} m")
+        s.height.com_height = top
+    return s, notes

@@ -1,0 +1,195 @@
+"""Reading a scenario: YAML -> :class:`~drake_dcm.config.scenario.Scenario`, every error
+naming its field.
+
+:func:`check_fields` walks the raw YAML against the dataclass schema before
+``pydrake.common.yaml.yaml_load_typed`` sees it, so that an unknown field or a value of
+the wrong type is reported by its path (``mpc.horizon_samples: expected an integer``).
+Numbers written in exponent notation without a decimal point (``1e9``), which YAML 1.1
+reads as text, are accepted as numbers. :func:`validate` then checks the bounds every
+field declares and the rules between fields.
+"""
+from __future__ import annotations
+
+import dataclasses as dc
+import typing
+from importlib import resources
+from pathlib import Path
+
+from pydrake.common.yaml import yaml_dump, yaml_load_data, yaml_load_typed
+
+from drake_dcm.config.fields import check_bounds
+from drake_dcm.config.scenario import MAX_FOOTSTEPS, Scenario
+from drake_dcm.errors import ConfigError
+
+
+def _number(where, value, integer: bool):
+    """``value`` as a number of the field ``where``: an int or float, or a text that reads
+    as one (YAML 1.1 reads ``1e9`` as text)."""
+    if isinstance(value, str):
+        try:
+            value = float(value.strip())
+        except ValueError:
+            kind = "an integer" if integer else "a number"
+            raise ConfigError(f"{where}: expected {kind}, got {value!r}") from None
+        if integer and value.is_integer() and abs(value) < 2 ** 53:
+            value = int(value)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{where}: expected {'an integer' if integer else 'a number'}, "
+                          f"got {value!r}")
+    if integer and not isinstance(value, int):
+        raise ConfigError(f"{where}: expected an integer, got {value!r}")
+    return value
+
+
+def check_fields(schema, data, path: str = ""):
+    """``data`` (raw YAML) checked against ``schema``; numbers given as text converted.
+    Raises ConfigError naming the first field that does not fit."""
+    hints = typing.get_type_hints(schema)
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path or 'scenario'}: expected a mapping, got {data!r}")
+    out = {}
+    for key, value in data.items():
+        where = f"{path}.{key}" if path else str(key)
+        if key not in hints:
+            raise ConfigError(f"{where}: unknown field (known: {', '.join(hints)})")
+        out[key] = _check_value(hints[key], value, where)
+    return out
+
+
+def _check_value(t, value, where):
+    origin = typing.get_origin(t)
+    if dc.is_dataclass(t):
+        return check_fields(t, value, where)
+    if origin is list:
+        (item,) = typing.get_args(t)
+        if not isinstance(value, list):
+            raise ConfigError(f"{where}: expected a list, got {value!r}")
+        return [_check_value(item, v, f"{where}[{i}]") for i, v in enumerate(value)]
+    if t is float:
+        return float(_number(where, value, integer=False))
+    if t is int:
+        return _number(where, value, integer=True)
+    if t is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true or false, got {value!r}")
+        return value
+    if t is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected text, got {value!r}")
+    return value
+
+
+def validate(s: Scenario) -> Scenario:
+    """The declared bounds of every field and the rules between fields. Returns ``s``."""
+    check_bounds(s)
+    g = s.gait
+    if len(g.footsteps) > MAX_FOOTSTEPS:
+        raise ConfigError(f"gait.footsteps: at most {MAX_FOOTSTEPS} steps, got {len(g.footsteps)}")
+    feet = {"left": g.left_foot, "right": g.right_foot}
+    if g.left_foot[1] <= g.right_foot[1]:
+        raise ConfigError("gait.left_foot: the left foot must be left of the right foot (legs cross)")
+    for i, step in enumerate(g.footsteps):
+        other = feet["right" if step.side == "left" else "left"]
+        lateral = (step.position[1] - other[1]) * (1 if step.side == "left" else -1)
+        if lateral <= 0:
+            raise ConfigError(f"gait.footsteps[{i}]: the {step.side} foot at y={step.position[1]} "
+                              f"crosses the other foot at y={other[1]} (legs cross)")
+        feet[step.side] = step.position
+    h = s.height
+    if h.com_height + h.change <= 0.1:
+        raise ConfigError(f"height.change: the CoM would end at {h.com_height + h.change:g} m "
+                          f"(height.com_height {h.com_height:g} + change {h.change:g})")
+    first, last = h.change_steps
+    if first > last:
+        raise ConfigError(f"height.change_steps: expected [first, last] with first <= last, "
+                          f"got {h.change_steps}")
+    if h.change and last > len(g.footsteps):
+        raise ConfigError(f"height.change_steps: step {last} does not exist "
+                          f"({len(g.footsteps)} footsteps)")
+    m = s.mpc
+    sl = m.step_limits
+    if sl.min_width >= sl.max_width:
+        raise ConfigError(f"mpc.step_limits.min_width: must be < max_width ({sl.max_width:g}), "
+                          f"got {sl.min_width:g}")
+    if abs(round(m.period / s.sim.plant_period) * s.sim.plant_period - m.period) > 1e-9:
+        raise ConfigError(f"mpc.period: must be a multiple of sim.plant_period "
+                          f"({s.sim.plant_period:g} s), got {m.period:g}")
+    if not m.solver.schedule:
+        raise ConfigError("mpc.solver.schedule: needs at least one phase")
+    hm = s.humanoid
+    if abs(round(hm.wbc_period / s.sim.plant_period) * s.sim.plant_period - hm.wbc_period) > 1e-9:
+        raise ConfigError(f"humanoid.wbc_period: must be a multiple of sim.plant_period "
+                          f"({s.sim.plant_period:g} s), got {hm.wbc_period:g}")
+    if hm.wbc.contact_half_size and len(hm.wbc.contact_half_size) != 2:
+        raise ConfigError(f"humanoid.wbc.contact_half_size: expected [] or [x, y], got "
+                          f"{hm.wbc.contact_half_size}")
+    return s
+
+
+def shipped_scenarios() -> list[str]:
+    folder = resources.files("drake_dcm.config") / "scenarios"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
+
+
+def scenario_path(name_or_path: str) -> Path:
+    """A shipped scenario's name or a YAML path -> the file's path."""
+    p = Path(name_or_path)
+    if p.suffix in (".yaml", ".yml"):
+        if not p.is_file():
+            raise ConfigError(f"scenario: no such file {name_or_path}")
+        return p
+    candidate = Path(str(resources.files("drake_dcm.config") / "scenarios" / f"{name_or_path}.yaml"))
+    if not candidate.is_file():
+        raise ConfigError(f"scenario: unknown scenario {name_or_path!r} "
+                          f"(shipped: {', '.join(shipped_scenarios())})")
+    return candidate
+
+
+def load_scenario(name_or_path: str) -> Scenario:
+    """The scenario of a shipped name or a YAML file, checked (ConfigError naming the
+    file or the field otherwise)."""
+    path = scenario_path(name_or_path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except UnicodeDecodeError:
+        raise ConfigError(f"scenario {path}: not a YAML text file (not UTF-8)") from None
+    except OSError as e:
+        raise ConfigError(f"scenario {path}: cannot read ({e.strerror or type(e).__name__})") from None
+    try:
+        raw = yaml_load_data(text) or {}
+    except Exception as e:  # the YAML parser's own message names line and column
+        msg = " ".join(str(e).split())
+        raise ConfigError(f"scenario {path}: not valid YAML: {msg}") from None
+    raw = check_fields(Scenario, raw)
+    s = yaml_load_typed(schema=Scenario, data=yaml_dump(raw)) if raw else Scenario()
+    if not s.name:
+        s.name = path.stem
+    return validate(s)
+
+
+def with_settings(s: Scenario, settings) -> Scenario:
+    """``s`` with ``settings`` applied, each ``path=value`` (``mpc.weights.hdot=1e-4``,
+    ``humanoid.wbc.w_hdot=3``, ``gait.contact_size=[0.1,0.08]``; the value is YAML), and
+    validated. ConfigError naming the setting otherwise."""
+    for item in settings:
+        path, sep, text = str(item).partition("=")
+        path = path.strip()
+        if not sep or not path:
+            raise ConfigError(f"--set: expected PATH=VALUE, got {item!r}")
+        *parents, leaf = path.split(".")
+        obj = s
+        for i, name in enumerate(parents):
+            if not dc.is_dataclass(obj) or name not in {f.name for f in dc.fields(obj)}:
+                raise ConfigError(f"{'.'.join(parents[:i + 1])}: unknown field")
+            obj = getattr(obj, name)
+        if not dc.is_dataclass(obj) or leaf not in {f.name for f in dc.fields(obj)}:
+            raise ConfigError(f"{path}: unknown field")
+        try:
+            raw = yaml_load_data(f"v: {text}")["v"]
+        except Exception:
+            raise ConfigError(f"{path}: cannot read the value {text!r}") from None
+        value = _check_value(typing.get_type_hints(type(obj))[leaf], raw, path)
+        if dc.is_dataclass(getattr(obj, leaf)) or isinstance(value, dict):
+            raise ConfigError(f"{path}: a section; set its fields one by one")
+        setattr(obj, leaf, value)
+    return validate(s)

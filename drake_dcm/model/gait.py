@@ -1,0 +1,222 @@
+"""Footstep plan, phase timing, support polygons and the CoP reference.
+
+Timing follows the paper (Sec. IV): an initial double support (DSP), then for
+each step a single support (SSP) followed by a middle DSP, the last one being
+the final DSP. Footholds are numbered: 0 = initial left foot, 1 = initial right
+foot, 2 + j = footstep j. Everything the MPC needs about the plan is expressed
+in foothold indices so that a foothold can be a decision variable (eq. 11):
+the CoP reference at time t is a weighted sum of foothold positions and the
+support polygon is one foothold (SSP) or the hull of two (DSP).
+"""
+from __future__ import annotations
+
+import bisect
+import dataclasses as dc
+import math
+
+import numpy as np
+
+from drake_dcm.config.scenario import Scenario
+
+
+@dc.dataclass(frozen=True)
+class Phase:
+    t0: float
+    t1: float
+    support: tuple[int, ...]       # foothold indices on the ground
+    ref_from: tuple[tuple[int, float], ...]   # CoP reference at t0 as (foothold, weight)
+    ref_to: tuple[tuple[int, float], ...]     # CoP reference at t1
+    step: int                      # footstep index in swing (SSP) or just placed (DSP), -1 initial
+
+
+class FootstepPlan:
+    """The footholds, their sides and the phase timeline of one walk."""
+
+    def __init__(self, left, right, steps, initial_dsp, ssp, middle_dsp, final_dsp,
+                 foot_half):
+        self.sides = ["left", "right"] + [s for s, _ in steps]
+        self.nominal = np.array([left, right] + [p for _, p in steps], dtype=float)
+        self.foot_half = np.asarray(foot_half, dtype=float)
+        self.ssp, self.middle_dsp = ssp, middle_dsp
+        self.n_steps = len(steps)
+        latest = {"left": 0, "right": 1}
+        phases: list[Phase] = []
+        t = 0.0
+        if self.n_steps == 0:
+            mid = ((0, 0.5), (1, 0.5))
+            phases.append(Phase(0.0, initial_dsp + final_dsp, (0, 1), mid, mid, -1))
+        else:
+            stance0 = latest[_other(self.sides[2])]
+            phases.append(Phase(0.0, initial_dsp, (0, 1), ((0, 0.5), (1, 0.5)),
+                                ((stance0, 1.0),), -1))
+            t = initial_dsp
+        self.touchdown = np.zeros(self.n_steps)
+        self.liftoff = np.zeros(self.n_steps)
+        for j in range(self.n_steps):
+            side = self.sides[2 + j]
+            stance = latest[_other(side)]
+            phases.append(Phase(t, t + ssp, (stance,), ((stance, 1.0),), ((stance, 1.0),), j))
+            self.liftoff[j] = t
+            t += ssp
+            self.touchdown[j] = t
+            new = 2 + j
+            latest[side] = new
+            last = j == self.n_steps - 1
+            dsp = final_dsp if last else middle_dsp
+            target = ((stance, 0.5), (new, 0.5)) if last else ((new, 1.0),)
+            phases.append(Phase(t, t + dsp, (stance, new), ((stance, 1.0),), target, j))
+            t += dsp
+        self.phases = phases
+        self.duration = t if self.n_steps else phases[0].t1
+        self._t0 = [p.t0 for p in phases]
+
+    @classmethod
+    def from_scenario(cls, s: Scenario) -> "FootstepPlan":
+        g = s.gait
+        sole = (s.robot.foot_length, s.robot.foot_width)
+        # The support is the contact surface: the sole, or less of it on a rock.
+        half = tuple(0.5 * (min(c, f) if c > 0 else f) for c, f in zip(g.contact_size, sole))
+        return cls(g.left_foot, g.right_foot, [(f.side, f.position) for f in g.footsteps],
+                   g.initial_dsp, g.ssp, g.middle_dsp, g.final_dsp, half)
+
+    # ------------------------------------------------------------ queries
+    def phase_index(self, t: float) -> int:
+        """The last phase with t0 <= t + 1e-9 (bisect on a list: per-step callers)."""
+        return max(0, bisect.bisect_right(self._t0, t + 1e-9) - 1)
+
+    def phase(self, t: float) -> Phase:
+        """The phase at time t; after the plan ends the last DSP goes on (standing)."""
+        return self.phases[self.phase_index(t)]
+
+    def is_final_stand(self, t: float) -> bool:
+        return t >= self.duration or self.phase_index(t) == len(self.phases) - 1
+
+    def cop_reference_weights(self, t: float) -> dict[int, float]:
+        """CoP reference at t as {foothold: weight}: the foot centre in SSP, moving
+        linearly from one foot to the next across a DSP."""
+        p = self.phase(t)
+        s = 1.0 if p.t1 <= p.t0 else float(np.clip((t - p.t0) / (p.t1 - p.t0), 0.0, 1.0))
+        w: dict[int, float] = {}
+        for idx, wt in p.ref_from:
+            w[idx] = w.get(idx, 0.0) + (1.0 - s) * wt
+        for idx, wt in p.ref_to:
+            w[idx] = w.get(idx, 0.0) + s * wt
+        return w
+
+    def cop_reference(self, t: float, footholds=None) -> np.ndarray:
+        pos = self.nominal if footholds is None else footholds
+        return sum(wt * pos[i] for i, wt in self.cop_reference_weights(t).items())
+
+    def support(self, t: float) -> tuple[int, ...]:
+        return self.phase(t).support
+
+    def support_polygon(self, t: float, footholds=None) -> np.ndarray:
+        """Vertices (counter-clockwise) of the support polygon at t: one axis-aligned
+        foot rectangle in SSP, the convex hull of both in DSP."""
+        pos = self.nominal if footholds is None else footholds
+        corners = np.concatenate([foot_corners(pos[i], self.foot_half) for i in self.support(t)])
+        return convex_hull(corners)
+
+    def support_box(self, t: float, footholds=None) -> tuple[np.ndarray, np.ndarray]:
+        """Per-axis bounds [lo, hi] of the support polygon (what the per-axis MPC uses)."""
+        pos = self.nominal if footholds is None else footholds
+        sup = np.array([pos[i] for i in self.support(t)])
+        return sup.min(axis=0) - self.foot_half, sup.max(axis=0) + self.foot_half
+
+    def feet_on_ground(self, t: float) -> tuple[int | None, int | None]:
+        """(left foothold, right foothold) on the ground at t, None while in the air."""
+        p = self.phase(t)
+        out = [None, None]
+        for i in p.support:
+            out[0 if self.sides[i] == "left" else 1] = i
+        return out[0], out[1]
+
+    def stance_foothold_before(self, step: int) -> int:
+        """The foothold the robot stands on while footstep ``step`` swings."""
+        return self.phases[1 + 2 * step].support[0]
+
+
+def _other(side: str) -> str:
+    return "right" if side == "left" else "left"
+
+
+def foot_corners(centre, half) -> np.ndarray:
+    cx, cy = centre[0], centre[1]
+    hx, hy = half
+    return np.array([[cx - hx, cy - hy], [cx + hx, cy - hy], [cx + hx, cy + hy], [cx - hx, cy + hy]])
+
+
+def convex_hull(points: np.ndarray) -> np.ndarray:
+    """Andrew's monotone chain; counter-clockwise vertices without repetition."""
+    pts = sorted(set(map(tuple, np.round(points, 12))))
+    if len(pts) <= 2:
+        return np.array(pts)
+
+    def cross(o, a, b):
+        return (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+
+    lower, upper = [], []
+    for p in pts:
+        while len(lower) >= 2 and cross(lower[-2], lower[-1], p) <= 0:
+            lower.pop()
+        lower.append(p)
+    for p in reversed(pts):
+        while len(upper) >= 2 and cross(upper[-2], upper[-1], p) <= 0:
+            upper.pop()
+        upper.append(p)
+    return np.array(lower[:-1] + upper[:-1])
+
+
+def distance_outside(polygon: np.ndarray, p) -> float:
+    """Distance from p to a convex CCW polygon (0 inside)."""
+    px, py = float(p[0]), float(p[1])
+    qx, qy = closest_point(polygon_edges(polygon), px, py)
+    return math.hypot(px - qx, py - qy)
+
+
+def depth_inside(polygon: np.ndarray, p) -> float:
+    """Signed distance from p to the nearest edge line of a convex CCW polygon:
+    positive inside (how far p could move before leaving), <= 0 outside."""
+    px, py = float(p[0]), float(p[1])
+    return min((ex * (py - ay) - ey * (px - ax)) / math.sqrt(ee)
+               for ax, ay, ex, ey, ee in polygon_edges(polygon))
+
+
+def project_to_polygon(polygon: np.ndarray, p) -> np.ndarray:
+    """Closest point of a convex CCW polygon to p (p itself when inside)."""
+    return np.array(closest_point(polygon_edges(polygon), float(p[0]), float(p[1])))
+
+
+def polygon_edges(polygon: np.ndarray) -> list[tuple[float, ...]]:
+    """The edges of a CCW polygon as (ax, ay, ex, ey, |e|^2) in plain floats, for
+    :func:`closest_point`: e goes from vertex a to the next one."""
+    pts = polygon.tolist()
+    n = len(pts)
+    out = []
+    for i in range(n):
+        ax, ay = pts[i]
+        bx, by = pts[(i + 1) % n]
+        ex, ey = bx - ax, by - ay
+        out.append((ax, ay, ex, ey, max(ex * ex + ey * ey, 1e-18)))
+    return out
+
+
+def closest_point(edges, px: float, py: float) -> tuple[float, float]:
+    """Closest point to (px, py) of a convex CCW polygon given by its
+    :func:`polygon_edges`; (px, py) itself when inside (left of every edge).
+
+    Plain float arithmetic: the polygons have 4-8 vertices and the plant calls this
+    twice per millisecond step, where per-vertex numpy calls cost ten times more."""
+    for ax, ay, ex, ey, _ in edges:
+        if ex * (py - ay) - ey * (px - ax) < 0:
+            break
+    else:
+        return px, py
+    best, best_d = (px, py), math.inf
+    for ax, ay, ex, ey, ee in edges:
+        s = min(1.0, max(0.0, ((px - ax) * ex + (py - ay) * ey) / ee))
+        qx, qy = ax + s * ex, ay + s * ey
+        d = (px - qx) ** 2 + (py - qy) ** 2
+        if d < best_d:
+            best, best_d = (qx, qy), d
+    return best

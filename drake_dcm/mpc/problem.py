@@ -1,0 +1,531 @@
+"""Everything one MPC tick needs, as numbers: the data of eqs. (8)-(15) at time t.
+
+Both QP formulations (the sparse one in :mod:`drake_dcm.mpc.sparse_qp` and the condensed
+oracle in :mod:`drake_dcm.mpc.condensed`) are built from one :class:`TickData`,
+so they solve exactly the same problem.
+
+Footsteps that have not touched down yet and fall within the preview are the
+decision variables p_1..p_m ("slots", eq. 11). The CoP reference, the DCM
+reference and the support bounds are affine in them:
+
+    cop_ref_k = r0_k + Rw_k . p        (eq. 11, with DSP ramps as fractional weights)
+    xi_ref_k  = xr0_k + Xw_k . p       (backward DCM recursion from cop_ref_N)
+    lo_k <= cop_k - p_{s(k)} <= hi_k   (support polygon, per axis; eq. 14)
+"""
+from __future__ import annotations
+
+import copy
+import dataclasses as dc
+import math
+
+import numpy as np
+
+from drake_dcm.model.dynamics import discretize
+from drake_dcm.model.gait import FootstepPlan
+from drake_dcm.model.height import HeightPlan
+from drake_dcm.config.scenario import Scenario
+
+FREE = -1
+
+# The DSP hull edges couple the two axes, which doubles the band of the KKT system
+# OSQP factorises every tick (measured: refactorisation 230 -> 120 us at N = 100 without
+# them). They are therefore enforced only on the samples of the first HULL_TIME seconds,
+# which always hold the next double support (a step period is under 1 s in our
+# scenarios); further out the per-axis support box of eq. (14) alone applies.
+HULL_TIME = 1.0   # s (ours)
+
+
+def hull_samples(Tk: np.ndarray) -> int:
+    """Number of leading samples (1..K) that carry the DSP hull edges."""
+    ends = np.cumsum(np.asarray(Tk, dtype=float))
+    return int(max(1, np.searchsorted(ends, HULL_TIME + 1e-9, side="right")))
+
+
+@dc.dataclass
+class TickData:
+    t: float
+    Tk: np.ndarray            # (N,) interval lengths
+    times: np.ndarray         # (N+1,) sample times, times[0] = t
+    Ad: np.ndarray            # (N, 5, 5)
+    Bd: np.ndarray            # (N, 5, 2)
+    psi0: np.ndarray          # (2, 5) initial state per axis
+    slot_step: np.ndarray     # (m,) footstep index per slot, -1 unused
+    slot_fixed: np.ndarray    # (m, 2) fixed value where the slot may not move, NaN where free
+    slot_nominal: np.ndarray  # (m, 2) planned position (step-adjustment cost reference)
+    r0: np.ndarray            # (N+1, 2)
+    Rw: np.ndarray            # (N+1, m)
+    xr0: np.ndarray           # (N, 2) for samples 1..N
+    Xw: np.ndarray            # (N, m)
+    lo: np.ndarray            # (N, 2) support lower bound constant, samples 1..N
+    lo_slot: np.ndarray       # (N, 2) slot whose position adds to lo, -1 none
+    hi: np.ndarray
+    hi_slot: np.ndarray
+    reach_prev_slot: np.ndarray   # (m,) slot of the foot stepped from, -1 fixed
+    reach_prev: np.ndarray        # (m, 2) fixed position of that foot
+    reach_lo: np.ndarray          # (m, 2) bounds on p_i - p_prev
+    reach_hi: np.ndarray
+    touchdown_k: np.ndarray       # (m,) sample index of the touchdown, -1 beyond horizon
+    com_distance: float           # eq. (15) bound l
+    hd_max: float                 # scaled |hd| bound (0 when the CMP is off)
+    h_max: float                  # scaled |H| bound
+    hard_terminal: bool = False   # eq. (14) as hard equalities instead of a penalty
+    # Set where a tick's data repeat but for psi0 (same time, same footholds): an MPC may
+    # memoise what it derives from them under it (see MpcTick).
+    key: tuple | None = None
+    # DSP hull edges (they couple the axes), samples 1..K (K = hull_samples(Tk)):
+    # hull_lo <= n . cop - hull_w . p <= hull_hi
+    hull_n: np.ndarray | None = None    # (K, 2) unit normal of the feet's connecting edge, 0 in SSP
+    hull_w: np.ndarray | None = None    # (K, m, 2) slot coefficients
+    hull_lo: np.ndarray | None = None   # (K,)
+    hull_hi: np.ndarray | None = None
+    # (2, m) per axis: whether the slot is a decision variable (used, and not fixed), and
+    # its fixed value (0 where unused, NaN where free)
+    slot_free: np.ndarray = dc.field(init=False, repr=False)
+    slot_value: np.ndarray = dc.field(init=False, repr=False)
+
+    def __post_init__(self):
+        used = (self.slot_step >= 0)[None, :]
+        self.slot_free = used & np.isnan(self.slot_fixed.T)
+        self.slot_value = np.where(used, self.slot_fixed.T, 0.0)
+
+    @property
+    def N(self):
+        return self.Tk.size
+
+    def with_psi0(self, psi0) -> "TickData":
+        """The same tick from another initial state (the other arrays shared, not copied)."""
+        out = copy.copy(self)
+        out.psi0 = np.asarray(psi0, dtype=float)
+        return out
+
+    @property
+    def m(self):
+        return self.slot_step.size
+
+
+def dsp_groups(sup) -> list[tuple[int, int, int, int]]:
+    """The runs of consecutive samples with the same two-foot support:
+    [(first, stop, foot0, foot1)], from the (K, 2) support feet of the samples."""
+    sup = np.asarray(sup)
+    dsp = sup[:, 0] != sup[:, 1]
+    change = np.flatnonzero(np.any(np.diff(sup, axis=0) != 0, axis=1)) + 1
+    starts = np.concatenate([[0], change])
+    stops = np.concatenate([change, [len(sup)]])
+    return [(int(a), int(b), int(sup[a, 0]), int(sup[a, 1]))
+            for a, b in zip(starts, stops) if dsp[a]]
+
+
+def hull_rows(sup, est, footholds, slot_of, half, m, groups=None):
+    """The two edges a double-support hull adds to the per-axis box (eq. 14 in 2-D).
+
+    The hull of two equal axis-aligned rectangles centred at A and B is the box of
+    both cut by |n . (c - (A + B)/2)| <= hx |n_x| + hy |n_y|, with n the unit normal
+    of B - A. n is taken from the current estimate of the feet (a footstep slot may
+    move a little during the tick), and the row stays linear in the slots.
+    ``groups``: :func:`dsp_groups` of ``sup`` (computed when not given); the rows of a
+    group share one normal, so the work is per double support, not per sample."""
+    N = len(sup)
+    n = np.zeros((N, 2))
+    w = np.zeros((N, m, 2))
+    lo = np.full(N, -np.inf)
+    hi = np.full(N, np.inf)
+    hx, hy = float(half[0]), float(half[1])
+    groups = dsp_groups(sup) if groups is None else groups
+    if not groups:
+        return n, w, lo, hi
+    # Plain floats: a handful of numbers per double support (numpy scalars cost more).
+    E, F, slot = est.tolist(), footholds.tolist(), np.asarray(slot_of).tolist()
+    for a, b, f0, f1 in groups:
+        dx, dy = E[f1][0] - E[f0][0], E[f1][1] - E[f0][1]
+        norm = math.hypot(dx, dy)
+        if not norm > 1e-6:
+            continue
+        nx, ny = -dy / norm, dx / norm
+        n[a:b, 0], n[a:b, 1] = nx, ny
+        c = 0.0
+        for f in (f0, f1):
+            sf = slot[f]
+            if sf >= 0:     # (the two feet of a double support are different slots)
+                w[a:b, sf, 0], w[a:b, sf, 1] = 0.5 * nx, 0.5 * ny
+            else:
+                c += 0.5 * (nx * F[f][0] + ny * F[f][1])
+        sw = abs(nx) * hx + abs(ny) * hy
+        lo[a:b] = c - sw
+        hi[a:b] = c + sw
+    return n, w, lo, hi
+
+
+class ProblemBuilder:
+    """Builds :class:`TickData` for a scenario's plan, height plan and mode."""
+
+    # Ticks memoised by :meth:`time_part`: about 40 s at 100 Hz (3 kB a tick); 10 s when the
+    # height changes, since each tick then holds its own discretisation (31 kB).
+    TIME_MEMO = 4096
+
+    def __init__(self, s: Scenario, plan: FootstepPlan, height: HeightPlan):
+        self.s, self.plan, self.height = s, plan, height
+        mpc = s.mpc
+        self.N, self.m = mpc.horizon_samples, mpc.preview_steps
+        self.mode = mpc.mode
+        self.steps_on = "steps" in mpc.mode
+        self.cmp_on = "cmp" in mpc.mode
+        horizon = mpc.horizon_time or mpc.preview_steps * (plan.ssp + plan.middle_dsp)
+        horizon = max(horizon, mpc.period * mpc.horizon_samples)
+        rest = (horizon - mpc.period) / (self.N - 1)
+        # First interval = the control tick, so the first planned ramp is what is applied.
+        self.Tk = np.concatenate([[mpc.period], np.full(self.N - 1, rest)])
+        self.offsets = np.concatenate([[0.0], np.cumsum(self.Tk)])
+        self.mg = s.robot.mass * height.g
+        self.K = hull_samples(self.Tk)
+        sl = mpc.step_limits
+        self.sl = sl
+        self._tables()
+
+    def touchdowns_before(self, t: float) -> int:
+        return int(np.searchsorted(self.plan.touchdown, t + 1e-9, side="right"))
+
+    # ---------------------------------------------------------------- vectorised build
+    def _tables(self):
+        """Per-phase tables of the plan, so that a tick needs no per-sample Python calls."""
+        plan = self.plan
+        nf = len(plan.sides)
+        nph = len(plan.phases)
+        self._ph_t0 = np.array([p.t0 for p in plan.phases])
+        self._ph_t1 = np.array([p.t1 for p in plan.phases])
+        self._ph_from = np.zeros((nph, nf))
+        self._ph_to = np.zeros((nph, nf))
+        self._ph_sup = np.zeros((nph, 2), dtype=int)
+        for i, p in enumerate(plan.phases):
+            for idx, wt in p.ref_from:
+                self._ph_from[i, idx] += wt
+            for idx, wt in p.ref_to:
+                self._ph_to[i, idx] += wt
+            self._ph_sup[i] = (p.support[0], p.support[-1])
+        self._nf = nf
+        # Reach limits and stance foot of each footstep (depend only on the plan).
+        sl = self.sl
+        n = plan.n_steps
+        self._step_prev = np.array([plan.stance_foothold_before(j) for j in range(n)], dtype=int)
+        left = np.array([plan.sides[2 + j] == "left" for j in range(n)], dtype=bool)
+        self._step_reach_lo = np.stack([np.full(n, -sl.max_backward),
+                                        np.where(left, sl.min_width, -sl.max_width)], axis=1)
+        self._step_reach_hi = np.stack([np.full(n, sl.max_forward),
+                                        np.where(left, sl.max_width, -sl.min_width)], axis=1)
+        self._discrete_cache = None
+        if self.height.constant:
+            h = self.height
+            mid = self.offsets[:-1] + 0.5 * self.Tk
+            self._discrete_cache = discretize(self.Tk, h.omega(mid), h.omega_dot(mid), h.zdd(mid), h.g)
+        self._dcm_matrix = None
+        if self._discrete_cache is not None:
+            self._dcm_matrix = self._dcm_reference(*self._discrete_cache, self.Tk, np.eye(self.N + 1))
+        self._slot_cache = {}
+        self._time_memo = {}
+        self._time_last = (None, None)
+        if not self.height.constant:
+            self.TIME_MEMO = 1024
+        half = np.asarray(plan.foot_half, dtype=float)[None, :]
+        self._pm_half = np.stack((-half, half))          # (2, 1, 2): lower, upper edge
+        self._pm_one = np.array([1.0, -1.0])[:, None, None]
+        self._ax2 = np.arange(2)[None, :]
+        r = self.s.robot
+        self._hd_max = (r.hdot_max / self.mg) if self.cmp_on else 0.0
+        self._h_max = (r.h_max / self.mg) if self.cmp_on else 0.0
+        self._hard = self.s.mpc.terminal == "hard"
+
+    def _weights(self, times):
+        """Per-foothold CoP-reference weights (len(times), n_footholds) and the phase index."""
+        ph = np.searchsorted(self._ph_t0, times + 1e-9, side="right") - 1
+        ph = np.maximum(ph, 0)
+        t0, t1 = self._ph_t0[ph], self._ph_t1[ph]
+        span = t1 - t0
+        degenerate = span <= 0.0
+        s = np.clip((times - t0) / np.where(degenerate, 1.0, span), 0.0, 1.0)
+        s = np.where(degenerate, 1.0, s)[:, None]
+        return (1.0 - s) * self._ph_from[ph] + s * self._ph_to[ph], ph
+
+    @staticmethod
+    def _dcm_reference(Ad, Bd, Tk, R):
+        """The backward DCM recursion of eq. (4), exact for a piecewise-linear CoP
+        reference, xi_k = (xi_{k+1} + b_k) / E_k with xi_N = R_N, for every column of
+        R ((N+1, c), the reference at samples 0..N); returns samples 1..N, (N, c).
+
+        Closed form: with C_k = prod_{i>=k} 1/E_i, xi_k = C_k (R_N + sum_{j>=k} b_j / C_{j+1})."""
+        N = Tk.size
+        E = Ad[:, 0, 0]
+        F = -Bd[:, 0, 1]
+        b = R[:-1] * (E - 1.0)[:, None] + ((R[1:] - R[:-1]) / Tk[:, None]) * F[:, None]
+        C = np.ones(N + 1)
+        C[:-1] = np.cumprod((1.0 / E)[::-1])[::-1]
+        S = np.zeros((N, R.shape[1]))
+        S[:-1] = np.cumsum((b[1:] / C[2:, None])[::-1], axis=0)[::-1]
+        return C[1:, None] * (R[N] + S)
+
+    def _slot_tables(self, landed: int):
+        """Everything of a tick that depends only on how many footsteps have landed."""
+        hit = self._slot_cache.get(landed)
+        if hit is not None:
+            return hit
+        plan, m, nf = self.plan, self.m, self._nf
+        steps = landed + np.arange(m)
+        used = steps < plan.n_steps
+        slot_step = np.where(used, steps, -1)
+        slot_of = np.full(nf, FREE, dtype=int)
+        slot_of[2 + steps[used]] = np.nonzero(used)[0]
+        slot_nominal = np.zeros((m, 2))
+        slot_nominal[used] = plan.nominal[2 + steps[used]]
+        is_slot = slot_of >= 0
+        reach_prev_slot = np.full(m, FREE, dtype=int)
+        reach_lo = np.full((m, 2), -np.inf)
+        reach_hi = np.full((m, 2), np.inf)
+        iu = np.nonzero(used)[0]
+        j = slot_step[iu]
+        prev = self._step_prev[j]
+        reach_prev_slot[iu] = slot_of[prev]
+        reach_lo[iu] = self._step_reach_lo[j]
+        reach_hi[iu] = self._step_reach_hi[j]
+        hit = dict(used=used, slot_step=slot_step, slot_of=slot_of, slot_nominal=slot_nominal,
+                   fixed_idx=np.nonzero(~is_slot)[0],
+                   slot_idx=np.nonzero(is_slot)[0], slot_cols=slot_of[is_slot],
+                   reach_prev_slot=reach_prev_slot, reach_lo=reach_lo, reach_hi=reach_hi,
+                   iu=iu, prev=prev, prev_fixed=(slot_of[prev] < 0)[:, None],
+                   td=plan.touchdown[j], fixed_steps=2 + steps[used])
+        self._slot_cache[landed] = hit
+        return hit
+
+    def time_part(self, t: float) -> dict:
+        """Everything of a tick that depends only on its time, memoised per time.
+
+        The plan is fixed, so the sample times, the slot assignment, the CoP- and
+        DCM-reference weights of the slots (eqs. 4, 11), the support feet and the
+        touchdown samples are functions of t alone; the controller's ticks fall on
+        its period's grid, so a run (and every sweep case of one scenario) meets the
+        same times again. :meth:`warm_up` fills the memo for a whole plan at start."""
+        key = round(t * 1e9)
+        hit = self._time_memo.get(key)
+        if hit is None and self._time_last[0] == key:
+            hit = self._time_last[1]      # a tick asks three times, memo full or not
+        if hit is not None:
+            return hit
+        N, m = self.N, self.m
+        times = t + self.offsets
+        if self._discrete_cache is not None:
+            Ad, Bd = self._discrete_cache
+        else:
+            mid = times[:-1] + 0.5 * self.Tk
+            h = self.height
+            Ad, Bd = discretize(self.Tk, h.omega(mid), h.omega_dot(mid), h.zdd(mid), h.g)
+        T = self._slot_tables(self.touchdowns_before(t))
+        W, ph = self._weights(times)
+        # Only the fixed footholds the reference touches in this horizon (the plan may
+        # hold many landed ones).
+        wf = W[:, T["fixed_idx"]]
+        touched = np.any(wf != 0.0, axis=0)
+        Rw = np.zeros((N + 1, m))
+        Rw[:, T["slot_cols"]] = W[:, T["slot_idx"]]
+        Xw = self._dcm_matrix @ Rw if self._dcm_matrix is not None else \
+            self._dcm_reference(Ad, Bd, self.Tk, Rw)
+        sup = self._ph_sup[ph[1:]]
+        touchdown_k = np.full(m, -1, dtype=int)
+        iu = T["iu"]
+        if iu.size:
+            td = T["td"]
+            # nearest sample to each touchdown (ties to the earlier one), at least 1
+            k = np.clip(np.searchsorted(times, td), 1, N)
+            k = np.where(np.abs(times[k - 1] - td) <= np.abs(times[k] - td), k - 1, k)
+            touchdown_k[iu] = np.where(td <= times[-1], np.maximum(k, 1), -1)
+        # The height plan where the tick needs it (eq. 2 at t; the outputs at t + dt).
+        h, dt = self.height, self.Tk[0]
+        w1 = float(h.omega(t + dt))
+        at_tick = dict(omega=float(h.omega(t)), c=h.g / (h.g + float(h.zdd(t + 0.5 * dt))),
+                       z1=float(h.z(t + dt)), zd1=float(h.zd(t + dt)), w1=w1)
+        hit = dict(times=times, Ad=Ad, Bd=Bd, T=T, Wf=wf[:, touched], height=at_tick,
+                   fixed_cols=T["fixed_idx"][touched], Rw=Rw, Xw=Xw,
+                   sup=sup, groups=dsp_groups(sup[:self.K]), touchdown_k=touchdown_k)
+        if len(self._time_memo) < self.TIME_MEMO:
+            self._time_memo[key] = hit
+        self._time_last = (key, hit)
+        return hit
+
+    def warm_up(self, t_end: float) -> None:
+        """Fill the :meth:`time_part` memo for the ticks 0, period, ... up to t_end."""
+        period = float(self.s.mpc.period)
+        for k in range(int(min(t_end / period + 1.0, self.TIME_MEMO))):
+            self.time_part(k * period)
+
+    def build(self, t: float, psi0: np.ndarray, footholds: np.ndarray,
+              estimate: np.ndarray | None = None, tp: dict | None = None) -> TickData:
+        """``footholds`` (n, 2): current positions (landed ones are final); ``estimate``
+        the latest solution's positions, used to order the feet in DSP bounds; ``tp``
+        this tick's :meth:`time_part`, where the caller has it already.
+
+        Vectorised over the samples; equal (to round-off) to :func:`_build_reference`."""
+        m = self.m
+        footholds = np.asarray(footholds, dtype=float)
+        tp = tp or self.time_part(t)
+        T = tp["T"]
+        used, slot_of = T["used"], T["slot_of"]
+        slot_fixed = np.zeros((m, 2))
+        slot_fixed[used] = np.nan if self.steps_on else footholds[T["fixed_steps"]]
+        est = footholds if estimate is None else np.asarray(estimate, dtype=float)
+        # CoP and DCM references: r0, xr0 from the fixed footholds, Rw, Xw (slots) per time.
+        r0 = tp["Wf"] @ footholds[tp["fixed_cols"]]
+        if self._dcm_matrix is not None:
+            xr0 = self._dcm_matrix @ r0
+        else:
+            xr0 = self._dcm_reference(tp["Ad"], tp["Bd"], self.Tk, r0)
+        # Support bounds per axis at samples 1..N (the lower / upper foot of the support).
+        # Stacked [lower, upper] (2, N, 2): the foot whose edge bounds each sample per axis.
+        sup = tp["sup"]                                  # (N, 2) foothold indices
+        e = est[sup.T]                                   # (2, N, 2): est of foot a, of foot b
+        a, b = sup[:, :1], sup[:, 1:]
+        # foot a where e_a <= e_b (lower) / e_a >= e_b (upper); with gradual underflow
+        # e_a - e_b <= 0 exactly when e_a <= e_b
+        f = np.where(self._pm_one * (e[0] - e[1]) <= 0.0, a, b)
+        sl = slot_of[f]
+        bound = np.where(sl >= 0, self._pm_half, footholds[f, self._ax2] + self._pm_half)
+        (lo, hi), (lo_slot, hi_slot) = bound, sl
+        hull = hull_rows(sup[:self.K], est, footholds, slot_of, self.plan.foot_half, m,
+                         tp["groups"])
+        reach_prev = np.zeros((m, 2))
+        iu = T["iu"]
+        if iu.size:
+            reach_prev[iu] = np.where(T["prev_fixed"], footholds[T["prev"]], 0.0)
+        return TickData(
+            t=t, Tk=self.Tk, times=tp["times"], Ad=tp["Ad"], Bd=tp["Bd"],
+            psi0=np.asarray(psi0, dtype=float),
+            slot_step=T["slot_step"], slot_fixed=slot_fixed, slot_nominal=T["slot_nominal"],
+            r0=r0, Rw=tp["Rw"], xr0=xr0, Xw=tp["Xw"], lo=lo, lo_slot=lo_slot, hi=hi,
+            hi_slot=hi_slot, reach_prev_slot=T["reach_prev_slot"], reach_prev=reach_prev,
+            reach_lo=T["reach_lo"], reach_hi=T["reach_hi"], touchdown_k=tp["touchdown_k"],
+            com_distance=self.sl.com_distance, hd_max=self._hd_max, h_max=self._h_max,
+            hard_terminal=self._hard,
+            hull_n=hull[0], hull_w=hull[1], hull_lo=hull[2], hull_hi=hull[3])
+
+
+def _build_reference(self: "ProblemBuilder", t: float, psi0: np.ndarray, footholds: np.ndarray,
+                     estimate: np.ndarray | None = None) -> TickData:
+    """The original per-sample implementation of :meth:`ProblemBuilder.build`, kept as
+    the reference the vectorised builder is tested against (slow: Python loops over
+    the samples calling the plan's queries)."""
+    plan, N, m = self.plan, self.N, self.m
+    times = t + self.offsets
+    mid = times[:-1] + 0.5 * self.Tk
+    h = self.height
+    Ad, Bd = discretize(self.Tk, h.omega(mid), h.omega_dot(mid), h.zdd(mid), h.g)
+    landed = self.touchdowns_before(t)
+    nf = len(plan.sides)
+    slot_of = np.full(nf, FREE, dtype=int)
+    slot_step = np.full(m, -1, dtype=int)
+    slot_fixed = np.zeros((m, 2))
+    slot_nominal = np.zeros((m, 2))
+    for i in range(m):
+        j = landed + i
+        if j < plan.n_steps:
+            slot_step[i] = j
+            slot_of[2 + j] = i
+            slot_nominal[i] = plan.nominal[2 + j]
+            slot_fixed[i] = np.nan if self.steps_on else footholds[2 + j]
+    est = footholds if estimate is None else estimate
+
+    def affine(weights):
+        const, coef = np.zeros(2), np.zeros(m)
+        for f, w in weights.items():
+            if slot_of[f] >= 0:
+                coef[slot_of[f]] += w
+            else:
+                const += w * footholds[f]
+        return const, coef
+
+    r0 = np.zeros((N + 1, 2))
+    Rw = np.zeros((N + 1, m))
+    for k, tk in enumerate(times):
+        r0[k], Rw[k] = affine(plan.cop_reference_weights(tk))
+    # DCM reference: exact backward recursion of eq. (4) driven by cop_ref, xi_ref_N = cop_ref_N.
+    E = Ad[:, 0, 0]                      # e^{a T}
+    F = -Bd[:, 0, 1]                     # (e^{aT} - 1 - aT)/a
+    xr = np.zeros((N + 1, 2))
+    Xr = np.zeros((N + 1, m))
+    xr[N], Xr[N] = r0[N], Rw[N]
+    for k in range(N - 1, -1, -1):
+        v1 = (r0[k + 1] - r0[k]) / self.Tk[k]
+        V1 = (Rw[k + 1] - Rw[k]) / self.Tk[k]
+        xr[k] = (xr[k + 1] + r0[k] * (E[k] - 1.0) + v1 * F[k]) / E[k]
+        Xr[k] = (Xr[k + 1] + Rw[k] * (E[k] - 1.0) + V1 * F[k]) / E[k]
+    half = plan.foot_half
+    lo = np.zeros((N, 2)); hi = np.zeros((N, 2))
+    lo_slot = np.full((N, 2), FREE, dtype=int); hi_slot = np.full((N, 2), FREE, dtype=int)
+    for k in range(N):
+        sup = plan.support(times[k + 1])
+        for ax in range(2):
+            vals = [est[f][ax] for f in sup]
+            f_lo, f_hi = sup[int(np.argmin(vals))], sup[int(np.argmax(vals))]
+            for f, bound, slots, sign in ((f_lo, lo, lo_slot, -1.0), (f_hi, hi, hi_slot, 1.0)):
+                bound[k, ax] = sign * half[ax]
+                if slot_of[f] >= 0:
+                    slots[k, ax] = slot_of[f]
+                else:
+                    bound[k, ax] += footholds[f][ax]
+    sups = np.array([[plan.support(tk)[0], plan.support(tk)[-1]] for tk in times[1:self.K + 1]],
+                    dtype=int)
+    hull = hull_rows(sups, np.asarray(est, dtype=float), footholds, slot_of, half, m)
+    sl = self.sl
+    reach_prev_slot = np.full(m, FREE, dtype=int)
+    reach_prev = np.zeros((m, 2))
+    reach_lo = np.full((m, 2), -np.inf)
+    reach_hi = np.full((m, 2), np.inf)
+    touchdown_k = np.full(m, -1, dtype=int)
+    for i in range(m):
+        j = slot_step[i]
+        if j < 0:
+            continue
+        prev = plan.stance_foothold_before(j)
+        if slot_of[prev] >= 0:
+            reach_prev_slot[i] = slot_of[prev]
+        else:
+            reach_prev[i] = footholds[prev]
+        left = plan.sides[2 + j] == "left"
+        reach_lo[i] = [-sl.max_backward, sl.min_width if left else -sl.max_width]
+        reach_hi[i] = [sl.max_forward, sl.max_width if left else -sl.min_width]
+        td = plan.touchdown[j]
+        if td <= times[-1]:
+            touchdown_k[i] = max(1, int(np.argmin(np.abs(times - td))))
+    r = self.s.robot
+    return TickData(
+        t=t, Tk=self.Tk, times=times, Ad=Ad, Bd=Bd, psi0=np.asarray(psi0, dtype=float),
+        slot_step=slot_step, slot_fixed=slot_fixed, slot_nominal=slot_nominal,
+        r0=r0, Rw=Rw, xr0=xr[1:], Xw=Xr[1:], lo=lo, lo_slot=lo_slot, hi=hi, hi_slot=hi_slot,
+        reach_prev_slot=reach_prev_slot, reach_prev=reach_prev, reach_lo=reach_lo,
+        reach_hi=reach_hi, touchdown_k=touchdown_k, com_distance=sl.com_distance,
+        hd_max=(r.hdot_max / self.mg) if self.cmp_on else 0.0,
+        h_max=(r.h_max / self.mg) if self.cmp_on else 0.0,
+        hard_terminal=self.s.mpc.terminal == "hard",
+        hull_n=hull[0], hull_w=hull[1], hull_lo=hull[2], hull_hi=hull[3])
+
+
+def fold_fixed_slots(d: TickData) -> TickData:
+    """The same problem with every footstep slot fixed and folded into the constants.
+
+    When step adjustment is off (modes cop, cop+cmp) the slots p of eq. (11) are
+    known numbers, so cop_ref = r0 + Rw p, xi_ref = xr0 + Xw p, the support bounds
+    and the hull rows become constant and the QP needs no slot columns (they are
+    dense: every sample's rows touch them, which is what makes the KKT system
+    expensive to factorise). The step-deviation cost is then a constant, dropped."""
+    used = d.slot_step >= 0
+    if np.any(np.isnan(d.slot_fixed[used])):
+        raise ValueError("fold_fixed_slots: a slot is free")
+    P = np.where(used[:, None], d.slot_fixed, 0.0)
+    lo, hi = d.lo.copy(), d.hi.copy()
+    for bound, slot in ((lo, d.lo_slot), (hi, d.hi_slot)):
+        has = slot >= 0
+        bound += np.where(has, P[np.maximum(slot, 0), np.arange(2)[None, :]], 0.0)
+    shift = np.einsum("kia,ia->k", d.hull_w, P)
+    none = np.full_like(d.lo_slot, FREE)
+    return dc.replace(
+        d, slot_step=np.zeros(0, dtype=int), slot_fixed=np.zeros((0, 2)), slot_nominal=np.zeros((0, 2)),
+        r0=d.r0 + d.Rw @ P, Rw=np.zeros((d.Rw.shape[0], 0)), xr0=d.xr0 + d.Xw @ P,
+        Xw=np.zeros((d.Xw.shape[0], 0)), lo=lo, lo_slot=none, hi=hi, hi_slot=none.copy(),
+        reach_prev_slot=np.zeros(0, dtype=int), reach_prev=np.zeros((0, 2)),
+        reach_lo=np.zeros((0, 2)), reach_hi=np.zeros((0, 2)), touchdown_k=np.zeros(0, dtype=int),
+        hull_w=np.zeros((d.hull_w.shape[0], 0, 2)), hull_lo=d.hull_lo + shift,
+        hull_hi=d.hull_hi + shift)

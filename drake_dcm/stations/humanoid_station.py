@@ -1,0 +1,135 @@
+"""The closed loop on the full humanoid: MPC -> swing feet + whole-body QP -> MultibodyPlant.
+
+::
+
+  plant_state ─▶ CentroidalStateEstimator ─com_state─▶ DcmMpcController
+                        │ sole_positions               │ desired_dcm, desired_cmp, desired_hdot,
+                        ▼                              │ desired_h, footsteps
+                 SwingFootTrajectory ◀─footsteps───────┤
+                        │ swing_foot_target,           ▼
+                        │ contact_schedule       DcmTrackingLaw (Englsberger 2015)
+                        ▼                              │ desired_com(_vel,_acc)
+                 WholeBodyController ◀─────────────────┘ (+ desired_hdot, desired_h:
+                        │ joint_torques                    Hdot_cmd = Hdot_des + k (H_des - H))
+                        ▼
+  PushDisturbance ─▶ PushToSpatialForce ─▶ MultibodyPlant (1 ms, SAP) ◀── ground
+
+``build_humanoid(scenario, meshcat=None)`` returns (diagram, parts);
+``run_humanoid(scenario, meshcat=None, html=None)`` simulates to the end of
+the plan plus the settle time, stops at a fall (pelvis below
+:data:`FALL_PELVIS_HEIGHT` or torso tilt above :data:`FALL_TILT_DEG`) and
+returns the log (the LIPM log keys of :mod:`drake_dcm.evaluation.results` plus q, v,
+tau, angular_momentum (3), wbc_solve_s, ...). ``run_humanoid_verdict(scenario)``
+is the lean (no probe, no loggers) ``(recovered, fell_at)`` of one run, for
+``drake-dcm sweep --model humanoid``. ``run_humanoid_cli`` is the
+``drake-dcm simulate --model humanoid`` back end.
+
+Rates: plant 1 kHz (``sim.plant_period``), whole-body QP and swing-foot latch
+:data:`WBC_PERIOD` (500 Hz), MPC ``mpc.period``. A limited contact surface
+(``gait.contact_size``) is respected by the WBC: its contact forces act at the
+corners of the patch centred under each sole, so the measured CoP stays in the
+patch (reported as ``measured_cop_outside_patch_m``) and the CMP offset the
+MPC plans beyond it must come from the upper body (centroidal Hdot). The
+posture reference follows the CoM height plan (deep knee bend in paper_fig2).
+
+Humanoid-specific values that the scenario does not carry are module constants:
+:data:`GROUND_FRICTION` (mu 0.8), :data:`HUMANOID_MAX_COM_HEIGHT` (the model's
+legs are 0.88 m from hip to sole: a standing CoM above 0.82 m needs straight
+knees, so a scenario asking for more is run at this height; the summary says so).
+Only the 8 sole-corner spheres of the model have collision geometry, so no other
+body can touch the ground: a fall is detected from the pelvis height and tilt.
+"""
+from __future__ import annotations
+
+from pydrake.multibody.plant import (AddMultibodyPlantSceneGraph, ContactModel,
+                                     DiscreteContactApproximation)
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.systems.primitives import LogVectorOutput
+
+from drake_dcm import robot
+from drake_dcm.config.scenario import Scenario
+from drake_dcm.model.gait import FootstepPlan
+from drake_dcm.model.height import HeightPlan
+from drake_dcm.systems.humanoid_probe import HumanoidProbe
+from drake_dcm.systems.push_disturbance import PushDisturbance
+from drake_dcm.systems.push_to_spatial_force import PushToSpatialForce
+from drake_dcm.config.humanoid import humanoid_scenario
+from drake_dcm.stations.walking_controller import add_walking_controller
+
+
+def add_humanoid_plant(b, s: Scenario):
+    """The simulated robot: the humanoid on a ground, discrete (the scenario's plant
+    period) with SAP point contact. Returns (plant, scene_graph), finalized."""
+    plant, scene_graph = AddMultibodyPlantSceneGraph(b, s.sim.plant_period)
+    plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
+    plant.set_contact_model(ContactModel.kPoint)
+    robot.add_humanoid(plant)
+    robot.add_ground(plant, mu=s.humanoid.ground_friction)
+    plant.Finalize()
+    plant.set_name("plant")
+    return plant, scene_graph
+
+
+def build_humanoid(s: Scenario, meshcat=None, mpc_factory=None, lean: bool = False):
+    """Wire the humanoid closed loop. Returns (diagram, parts). ``lean``: no probe and no
+    loggers (verdict-only runs)."""
+    s, notes = humanoid_scenario(s)
+    opt = s.humanoid
+    plan = FootstepPlan.from_scenario(s)
+    height = HeightPlan.from_scenario(s, plan)
+    b = DiagramBuilder()
+    plant, scene_graph = add_humanoid_plant(b, s)
+
+    # The controller subdiagram: the same one build_hardware puts behind LCM.
+    ctl, cparts = add_walking_controller(b, s, plant, plan, height, mpc_factory)
+    wbc = cparts["wbc"]
+    push = b.AddNamedSystem("push", PushDisturbance(s.push.force, s.push.start, s.push.duration))
+    p2f = b.AddNamedSystem("push_wrench", PushToSpatialForce(plant, plant.GetBodyByName(robot.TORSO_BODY)))
+    probe = None if lean else b.AddNamedSystem(
+        "probe", HumanoidProbe(plant, wbc.contact_points()))
+
+    state = plant.get_state_output_port()
+    b.Connect(state, ctl.GetInputPort("plant_state"))
+    b.Connect(ctl.GetOutputPort("joint_torques"), plant.get_actuation_input_port())
+    b.Connect(push.get_output_port(), p2f.get_input_port())
+    b.Connect(p2f.get_output_port(), plant.get_applied_spatial_force_input_port())
+    if probe is not None:
+        b.Connect(state, probe.GetInputPort("plant_state"))
+        b.Connect(plant.get_contact_results_output_port(), probe.GetInputPort("contact_results"))
+        b.Connect(push.get_output_port(), probe.GetInputPort("push_force"))
+        b.Connect(ctl.GetOutputPort("contact_forces"), probe.GetInputPort("qp_contact_forces"))
+
+    visualizer = None
+    if meshcat is not None:
+        from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
+        visualizer = MeshcatVisualizer.AddToBuilder(b, scene_graph, meshcat,
+                                                    MeshcatVisualizerParams(publish_period=1 / 32))
+
+    loggers = {} if lean else _add_loggers(b, opt, s, state, probe, ctl, push)
+    diagram = b.Build()
+    return diagram, dict(scenario=s, notes=notes, plan=plan, height=height, plant=plant,
+                         scene_graph=scene_graph, estimator=cparts["estimator"],
+                         controller=cparts["controller"], tick=cparts["tick"],
+                         swing=cparts["swing"], law=cparts["law"], wbc=wbc,
+                         controller_diagram=ctl, push=push, probe=probe,
+                         loggers=loggers, visualizer=visualizer)
+
+
+def _add_loggers(b, opt, s, state, probe, ctl, push) -> dict:
+    """Loggers on the plant side and on the controller subdiagram's exported ports."""
+    lp, period = opt.log_period, s.mpc.period
+    loggers = {
+        "probe": LogVectorOutput(probe.get_output_port(), b, lp),
+        "state": LogVectorOutput(state, b, lp),
+        "tau": LogVectorOutput(ctl.GetOutputPort("joint_torques"), b, lp),
+        "wbc_status": LogVectorOutput(ctl.GetOutputPort("wbc_status"), b, opt.wbc_period),
+        "force": LogVectorOutput(push.get_output_port(), b, lp),
+        "cmp_command": LogVectorOutput(ctl.GetOutputPort("cmp_command"), b, lp),
+        "schedule": LogVectorOutput(ctl.GetOutputPort("contact_schedule"), b, lp),
+        "swing_target": LogVectorOutput(ctl.GetOutputPort("swing_foot_target"), b, lp),
+    }
+    for name in ("desired_dcm", "desired_cop", "desired_cmp", "desired_hdot", "desired_h",
+                 "footsteps"):
+        loggers["mpc_" + name] = LogVectorOutput(ctl.GetOutputPort(name), b, period)
+    loggers["mpc_status"] = LogVectorOutput(ctl.GetOutputPort("mpc_status"), b, period)
+    return loggers

@@ -1,0 +1,101 @@
+"""HumanoidProbe: what the plant measures, for the humanoid's log."""
+from __future__ import annotations
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem
+
+from drake_dcm import robot
+
+
+class HumanoidProbe(LeafSystem):
+    """Measured quantities for the log, from the plant state and contact results.
+
+    Inputs ``plant_state``, ``contact_results`` (abstract), ``push_force`` (3).
+    Output ``probe`` (:data:`PROBE_SIZE`): com (3), com_vel (3), centroidal L (3),
+    cop (2), cmp (2), hdot (3: contact + push wrench about the CoM = dL/dt),
+    left sole (3), right sole (3), left/right in contact (2), total normal
+    force (1), pelvis z (1), torso tilt (1), pelvis tilt (1) [rad], the WBC's
+    commanded Hdot (3: its QP corner forces ``qp_contact_forces`` about the CoM).
+    """
+
+    def __init__(self, plant, qp_corners=None):
+        super().__init__()
+        self._plant = plant
+        self._ctx = plant.CreateDefaultContext()
+        self._feet = robot.foot_frames(plant)
+        self._foot_bodies = [plant.GetBodyByName(n).index() for n in robot.FOOT_BODIES]
+        self._pelvis = plant.GetBodyByName(robot.PELVIS_BODY)
+        self._torso = plant.GetBodyByName(robot.TORSO_BODY)
+        self._world = plant.world_body().index()
+        nx = plant.num_positions() + plant.num_velocities()
+        self._x = self.DeclareVectorInputPort("plant_state", nx)
+        self._cr = self.DeclareAbstractInputPort("contact_results",
+                                                 AbstractValue.Make(plant_contact_results()))
+        self._push = self.DeclareVectorInputPort("push_force", 3)
+        self._fqp = self.DeclareVectorInputPort("qp_contact_forces", 24)
+        self._corners = robot.sole_corners() if qp_corners is None else np.asarray(qp_corners)
+        self.DeclareVectorOutputPort("probe", PROBE_SIZE, self._calc)
+
+    def _calc(self, context, output):
+        p, ctx = self._plant, self._ctx
+        p.SetPositionsAndVelocities(ctx, self._x.Eval(context))
+        c = p.CalcCenterOfMassPositionInWorld(ctx)
+        cd = p.CalcCenterOfMassTranslationalVelocityInWorld(ctx)
+        L = p.CalcSpatialMomentumInWorldAboutPoint(ctx, c).rotational()
+        cr = self._cr.Eval(context)
+        n = cr.num_point_pair_contacts()
+        fs = np.zeros((n, 3))
+        pts = np.zeros((n, 3))
+        bodies = np.zeros(n, dtype=int)
+        for i in range(n):
+            info = cr.point_pair_contact_info(i)
+            f = info.contact_force()
+            if info.bodyB_index() == self._world:
+                fs[i], bodies[i] = -f, int(info.bodyA_index())
+            else:
+                fs[i], bodies[i] = f, int(info.bodyB_index())
+            pts[i] = info.contact_point()
+        F = fs.sum(axis=0)
+        M = _cross(pts - c, fs).sum(axis=0)
+        mz = (fs[:, 2:3] * pts[:, :2]).sum(axis=0)
+        fz_foot = np.array([fs[bodies == int(b), 2].sum() for b in self._foot_bodies])
+        fpush = np.asarray(self._push.Eval(context))
+        ptorso = self._torso.EvalPoseInWorld(ctx).multiply(self._torso.default_com())
+        M += _cross(ptorso - c, fpush)
+        if F[2] > 1.0:
+            cop = mz / F[2]
+            cmp = c[:2] - F[:2] / F[2] * c[2]
+        else:
+            cop = cmp = c[:2].copy()
+        soles = [f.CalcPoseInWorld(ctx).translation() for f in self._feet]
+        Rp = self._pelvis.EvalPoseInWorld(ctx).rotation().matrix()
+        Rt = self._torso.EvalPoseInWorld(ctx).rotation().matrix()
+        tilt = lambda R: float(np.arccos(np.clip(R[2, 2], -1.0, 1.0)))  # noqa: E731
+        out = np.concatenate([c, cd, L, cop, cmp, M, soles[0], soles[1],
+                              (fz_foot > 5.0).astype(float), [F[2]],
+                              [self._pelvis.EvalPoseInWorld(ctx).translation()[2]],
+                              [tilt(Rt)], [tilt(Rp)]])
+        # the WBC's commanded centroidal Hdot (its QP corner forces about the CoM)
+        fq = np.asarray(self._fqp.Eval(context)).reshape(2, 4, 3)
+        hq = np.zeros(3)
+        for i, fr in enumerate(self._feet):
+            pts = p.CalcPointsPositions(ctx, fr, self._corners, p.world_frame()).T
+            hq += _cross(pts - c, fq[i]).sum(axis=0)
+        output.SetFromVector(np.concatenate([out, hq]))
+
+
+PROBE_SIZE = 31
+
+
+def _cross(a, b):
+    """Row-wise cross product (np.cross is slow for small arrays)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    return np.stack([a[..., 1] * b[..., 2] - a[..., 2] * b[..., 1],
+                     a[..., 2] * b[..., 0] - a[..., 0] * b[..., 2],
+                     a[..., 0] * b[..., 1] - a[..., 1] * b[..., 0]], axis=-1)
+
+
+def plant_contact_results():
+    from pydrake.multibody.plant import ContactResults
+    return ContactResults()

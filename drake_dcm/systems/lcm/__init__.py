@@ -1,0 +1,1 @@
+"""The LCM robot interface's systems, one per file."""

@@ -1,0 +1,71 @@
+"""ControllerStatusEncoder: controller telemetry -> controller_status_t (LCM)."""
+from __future__ import annotations
+
+
+import numpy as np
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem
+
+from drake_dcm.lcm_io.raw import Held, to_utime
+from drake_dcm.lcm_io.validation import KIND_INDEX, N_KINDS, ValidatingMixin
+from drake_dcm.lcmtypes import controller_status_t
+
+
+class ControllerStatusEncoder(ValidatingMixin, LeafSystem):
+    """Controller telemetry -> controller_status_t (LCM). Every input is optional
+    (unconnected: zeros / ok); non-finite values are sent as 0.
+
+    Input ports
+      ``dcm`` (3), ``cop`` (2), ``cmp`` (2), ``hdot`` (2; a 3-vector port may be
+      sliced by the caller), ``footsteps`` (3 n_footsteps, [x y z] per step),
+      ``mpc_status`` (5, the DcmMpcController ``status`` layout: code, solve time, ...),
+      ``wbc_status`` (3, the WholeBodyController ``status`` layout: solve_ok, solve
+      time, failures; sent as 0 ok / 1 failed), ``watchdog_tripped`` (1),
+      ``rejection_counts`` (6, RobotStateDecoder).
+    Output port ``lcm_message``: abstract controller_status_t, rebuilt every ``period``.
+    """
+
+    def __init__(self, n_footsteps: int = 0, period: float = 0.01):
+        super().__init__()
+        self.set_name("controller_status_encoder")
+        self.n_footsteps, self.period = int(n_footsteps), float(period)
+        self._ports = {name: self.DeclareVectorInputPort(name, size) for name, size in (
+            ("dcm", 3), ("cop", 2), ("cmp", 2), ("hdot", 2),
+            ("footsteps", 3 * self.n_footsteps), ("mpc_status", 5), ("wbc_status", 3),
+            ("watchdog_tripped", 1), ("rejection_counts", N_KINDS))}
+        self.DeclareAbstractState(AbstractValue.Make(Held(controller_status_t())))
+        self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, 0.0, self._on_tick)
+        self.DeclareAbstractOutputPort(
+            "lcm_message", lambda: AbstractValue.Make(controller_status_t()),
+            lambda c, o: o.set_value(self._mem(c).msg), {self.all_state_ticket()})
+
+    def _in(self, context, name, default):
+        port = self._ports[name]
+        v = np.array(self._optional(port, context, default), float)
+        return np.where(np.isfinite(v), v, 0.0)
+
+    def _on_tick(self, context, state):
+        prev = self._mem(context).msg
+        m = controller_status_t()
+        m.utime, m.seq = to_utime(context.get_time()), prev.seq + 1
+        m.dcm = self._in(context, "dcm", np.zeros(3)).tolist()
+        m.cop = self._in(context, "cop", np.zeros(2)).tolist()
+        m.cmp = self._in(context, "cmp", np.zeros(2)).tolist()
+        m.hdot = self._in(context, "hdot", np.zeros(2)).tolist()
+        steps = self._in(context, "footsteps", np.zeros(3 * self.n_footsteps))
+        m.num_footsteps = self.n_footsteps
+        m.footsteps = steps.reshape(self.n_footsteps, 3).tolist()
+        mpc = self._in(context, "mpc_status", np.zeros(5))
+        m.mpc_status, m.mpc_solve_time = int(np.clip(mpc[0], -128, 127)), float(mpc[1])
+        wbc = self._in(context, "wbc_status", np.array([1.0, 0.0, 0.0]))
+        m.wbc_status, m.wbc_solve_time = (0 if wbc[0] > 0.5 else 1), float(wbc[1])
+        m.watchdog_state = int(self._in(context, "watchdog_tripped", [0.0])[0] > 0.5)
+        c = self._in(context, "rejection_counts", np.zeros(N_KINDS)).astype(np.int64)
+        cap = 2 ** 31 - 1
+        m.dropped_out_of_order = int(min(c[KIND_INDEX["out_of_order"]] + c[KIND_INDEX["duplicate"]], cap))
+        m.rejected_malformed = int(min(c[KIND_INDEX["malformed"]], cap))
+        m.rejected_nan = int(min(c[KIND_INDEX["non_finite"]], cap))
+        m.rejected_joint_mismatch = int(min(c[KIND_INDEX["joint_count"]] + c[KIND_INDEX["unknown_joint"]],
+                                            cap))
+        state.get_mutable_abstract_state(0).set_value(Held(m))
+
