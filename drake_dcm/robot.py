@@ -155,11 +155,24 @@ def joint_positions(plant, context, model_instance=None) -> np.ndarray:
     return out
 
 
-def add_ground(plant, mu: float = 1.0):
-    """Register a collision half-space z <= 0 (and a visual slab) on the world body."""
+def add_ground(plant, mu: float = 1.0, scene_graph=None):
+    """Register a collision half-space z <= 0 (and a visual slab) on the world body.
+
+    ``scene_graph``: the plant's SceneGraph, given when the plant uses point contact
+    only (the humanoid's SAP point contact). Its default hydroelastic properties
+    (modulus, resolution hint) are then cleared: SceneGraph would otherwise give them
+    to every proximity geometry, which registers the ground for deformable contact,
+    where a half space is not supported (Drake warns "Rigid (non-deformable) half
+    spaces are not currently supported for deformable contact"). Point contact reads
+    neither property."""
     from pydrake.geometry import HalfSpace, ProximityProperties, Box
     from pydrake.multibody.plant import CoulombFriction
 
+    if scene_graph is not None:
+        config = scene_graph.get_config()
+        config.default_proximity_properties.hydroelastic_modulus = None
+        config.default_proximity_properties.resolution_hint = None
+        scene_graph.set_config(config)
     props = ProximityProperties()
     props.AddProperty("material", "coulomb_friction", CoulombFriction(mu, mu))
     props.AddProperty("material", "hunt_crossley_dissipation", 1.0)

@@ -80,16 +80,16 @@ def test_one_pattern_many_qps():
         assert ok and np.abs(z - x2).max() < 1e-8 and np.abs(yz - y2).max() < 1e-7
 
 
-def test_certificate_catches_an_inaccurate_solve(monkeypatch):
+def test_certificate_catches_an_inaccurate_solve():
     """The KKT certificate checks stationarity and the kept rows, not only the active-set
     rule: a solve made inaccurate (large regularisation, no refinement) is not ok."""
     Pu, q, A, lo, hi, x, y = _known_qp(seed=5)
-    monkeypatch.setattr(ActiveSetQP, "REFINE", 0)
-    monkeypatch.setattr(ActiveSetQP, "DELTA", 1e-2)
-    qp = ActiveSetQP(Pu, A)
+    qp = ActiveSetQP(Pu, A, delta=1e-2, refine=0)
     z, _, _, ok = qp.solve(Pu.data, q, A.data, lo, hi, x, y, max_iter=5)
     assert np.abs(z - x).max() > 1e-6          # the regularised solve is off ...
     assert not ok                              # ... and says so
+    # with the default regularisation and refinement the same start is certified
+    assert ActiveSetQP(Pu, A).solve(Pu.data, q, A.data, lo, hi, x, y, max_iter=5)[3]
 
 
 def test_groups_left_out_while_dropped_give_the_same_solution():

@@ -1,4 +1,4 @@
-"""CentroidalStateEstimator alone, with hand-checkable inputs."""
+"""CentroidalStateEstimator alone, with hand-checkable inputs; its contact threshold."""
 import numpy as np
 import pytest
 from pydrake.math import RigidTransform
@@ -93,3 +93,39 @@ def test_lifted_foot(setup):
     j.set_angle(ctx2, j.get_angle(ctx))
     out = _outputs(est, plant.GetPositionsAndVelocities(ctx2))
     np.testing.assert_array_equal(out["contact_state"], [0.0, 0.0])
+
+
+def test_contact_threshold_and_outputs_of_one_state(setup):
+    """The robot lifted 3 mm is in contact under the default 5 mm threshold
+    (``humanoid.sensing.contact_height``), not under 2 mm; the soles and the pelvis
+    pose follow the lift; the controller subdiagram passes the configured height."""
+    plant, est, ctx = setup
+    ctx2 = plant.CreateDefaultContext()
+    ctx2.SetTimeStateAndParametersFrom(ctx)
+    pelvis = plant.GetBodyByName("pelvis")
+    X = plant.GetFreeBodyPose(ctx, pelvis)
+    plant.SetFreeBodyPose(ctx2, pelvis, RigidTransform(X.rotation(), X.translation() + [0, 0, 0.003]))
+    x = plant.GetPositionsAndVelocities(ctx2)
+    np.testing.assert_array_equal(_outputs(est, x)["contact_state"], [1.0, 1.0])
+    tight = CentroidalStateEstimator(plant, contact_height_threshold=0.002)
+    np.testing.assert_array_equal(_outputs(tight, x)["contact_state"], [0.0, 0.0])
+    c = est.CreateDefaultContext()
+    est.get_input_port(0).FixValue(c, x)
+    soles = est.GetOutputPort("sole_positions").Eval(c)
+    np.testing.assert_allclose(soles[[2, 5]], 0.003, atol=1e-9)
+    np.testing.assert_allclose(soles[[1, 4]], [robot.HIP_HALF_WIDTH, -robot.HIP_HALF_WIDTH],
+                               atol=1e-9)
+    pose = est.GetOutputPort("pelvis_pose").Eval(c)
+    np.testing.assert_allclose(pose[:3], X.translation() + [0, 0, 0.003], atol=1e-12)
+    from pydrake.systems.framework import DiagramBuilder
+    from drake_dcm.config.humanoid import humanoid_scenario
+    from drake_dcm.config.load import load_scenario
+    from drake_dcm.model.gait import FootstepPlan
+    from drake_dcm.model.height import HeightPlan
+    from drake_dcm.stations.walking_controller import add_walking_controller
+    s, _ = humanoid_scenario(load_scenario("paper_comparison"))
+    s.humanoid.sensing.contact_height = 0.002
+    plan = FootstepPlan.from_scenario(s)
+    _, parts = add_walking_controller(DiagramBuilder(), s, plant, plan,
+                                      HeightPlan.from_scenario(s, plan))
+    np.testing.assert_array_equal(_outputs(parts["estimator"], x)["contact_state"], [0.0, 0.0])

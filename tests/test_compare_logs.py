@@ -36,3 +36,31 @@ def test_bad_log_is_a_one_line_error(tmp_path, capsys):
     assert main(["compare-logs", str(a), str(bad)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "bad.npz" in err[0]
+
+
+def test_missing_or_folder_log_is_a_one_line_error(tmp_path, capsys):
+    a = tmp_path / "a.npz"
+    _log(a, 0.0)
+    for other, message in ((tmp_path / "none.npz", "none.npz: no such file"),
+                           (tmp_path, "a folder, not a run log")):
+        assert main(["compare-logs", str(a), str(other)]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and message in err[0], err
+
+
+def test_a_log_without_com_is_a_one_line_error(tmp_path, capsys):
+    a, b = tmp_path / "a.npz", tmp_path / "b.npz"
+    _log(a, 0.0)
+    np.savez(b, t=np.linspace(0.0, 1.0, 5))
+    assert main(["compare-logs", str(a), str(b)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "b.npz: not a run log with 't' and 'com' (KeyError)" in err[0], err
+
+
+def test_an_npy_array_is_a_one_line_error(tmp_path, capsys):
+    a, c = tmp_path / "a.npz", tmp_path / "c.npy"
+    _log(a, 0.0)
+    np.save(c, np.zeros(3))
+    assert main(["compare-logs", str(a), str(c)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "c.npy: not a run log" in err[0], err

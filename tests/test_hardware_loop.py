@@ -71,12 +71,14 @@ def test_lcm_walk_matches_in_process(reference):
     c = ctl.counters()
     assert rob.fell_at is None and not bool(reference["fell"])
     d = _touchdown_diffs(reference, log, plan)
-    print(f"\nCoM difference at touchdowns [mm]: {np.round(1e3 * d, 1)}; round trip (sim) "
+    final = np.linalg.norm(log["com"][-1, :2] - reference["com"][-1, :2])
+    print(f"\nCoM difference at touchdowns [mm]: {np.round(1e3 * d, 1)}, at the end "
+          f"{1e3 * final:.1f} mm; round trip (sim) "
           f"median {1e3 * np.median(log['command_latency'][log['command_latency'] > 0]):.1f}"
           f" ms; counters {dict((k, c[k]) for k in ('states_accepted', 'dropped', 'watchdog_trips', 'commands_sent'))}")
     assert np.all(d < 0.02), d
     assert c["watchdog_trips"] == 0 and sum(c["rejected"].values()) == 0
-    assert np.linalg.norm(log["com"][-1, :2] - reference["com"][-1, :2]) < 0.02
+    assert final < 0.02
     assert np.all(np.isfinite(log["tau"]))
 
 
@@ -84,6 +86,7 @@ def test_watchdog_trips_on_state_cut_and_damps():
     s = _short()
     cut_start, cut = 0.5, 0.1
     timeout = 0.02
+    s.lcm.watchdog_timeout = timeout
     trips, modes = [], []
 
     def on_step(t, rob, ctl):
@@ -94,7 +97,7 @@ def test_watchdog_trips_on_state_cut_and_damps():
 
     rob, ctl = run_lockstep(s, 0.75, faults=StreamFaults(cut_start=cut_start,
                                                          cut_duration=cut),
-                            watchdog_timeout=timeout, on_step=on_step)
+                            on_step=on_step)
     assert trips, "watchdog did not trip"
     # the last state before the cut left at cut_start - 1 ms, arrives ~1 ms later
     assert cut_start < trips[0] <= cut_start + timeout + 0.003, trips
@@ -127,7 +130,7 @@ def test_walk_with_drops_and_latency(reference):
     rob, ctl = run_lockstep(s, plan.duration + s_run.sim.settle_time,
                             faults=StreamFaults(drop=0.1, latency=0.005, seed=3))
     log = rob.log()
-    pub = rob.publisher.counters()
+    pub = rob.counters()["published"]
     assert rob.fell_at is None
     assert 0.07 < pub["dropped"] / (pub["sent"] + pub["dropped"]) < 0.13
     d = _touchdown_diffs(reference, log, plan)

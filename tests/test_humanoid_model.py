@@ -1,4 +1,5 @@
-"""The shipped humanoid model: mass, dimensions, standing posture, PD standing."""
+"""The shipped humanoid model: mass, dimensions, standing posture, PD standing, and a
+ground that Drake does not register for deformable contact (no warning)."""
 import numpy as np
 from pydrake.multibody.plant import (AddMultibodyPlantSceneGraph,
                                      DiscreteContactApproximation)
@@ -12,10 +13,10 @@ from drake_dcm.models import humanoid_sdf_path
 
 def _plant(pd=False):
     builder = DiagramBuilder()
-    plant, _ = AddMultibodyPlantSceneGraph(builder, 1e-3)
+    plant, sg = AddMultibodyPlantSceneGraph(builder, 1e-3)
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
     model = robot.add_humanoid(plant)
-    robot.add_ground(plant)
+    robot.add_ground(plant, scene_graph=sg)
     if pd:
         robot.set_pd_gains(plant)
     plant.Finalize()
@@ -101,3 +102,37 @@ def test_stands_under_pd_hold():
         assert np.all(np.abs(corners[2]) < 3e-3), corners[2]
         R = frame.CalcPoseInWorld(pctx).rotation().matrix()
         assert R[2, 2] > np.cos(np.radians(2.0))
+
+
+_GROUND_SCRIPT = """
+from pydrake.systems.framework import DiagramBuilder
+from pydrake.multibody.plant import AddMultibodyPlantSceneGraph
+from drake_dcm import robot
+b = DiagramBuilder()
+plant, sg = AddMultibodyPlantSceneGraph(b, 1e-3)
+robot.add_humanoid(plant)
+robot.add_ground(plant, scene_graph=sg if {give} else None)
+plant.Finalize()
+ctx = b.Build().CreateDefaultContext()
+gid = plant.GetCollisionGeometriesForBody(plant.world_body())[0]
+inspector = sg.get_query_output_port().Eval(sg.GetMyContextFromRoot(ctx)).inspector()
+props = inspector.GetProximityProperties(gid)
+print(props.HasProperty("hydroelastic", "resolution_hint"))
+"""
+
+
+def test_ground_is_not_registered_for_deformable_contact():
+    """Given the scene graph, add_ground clears its default hydroelastic properties:
+    the half space then carries none, so Drake does not register it for deformable
+    contact and does not print its warning about half spaces (a fresh process: Drake
+    warns once per process). Without the scene graph it does."""
+    import subprocess
+    import sys
+    runs = {}
+    for give in (True, False):
+        r = subprocess.run([sys.executable, "-c", _GROUND_SCRIPT.format(give=give)],
+                           capture_output=True, text=True, timeout=120)
+        assert r.returncode == 0, r.stderr
+        runs[give] = (r.stdout.strip(), r.stderr)
+    assert runs[True][0] == "False" and "half spaces" not in runs[True][1]
+    assert runs[False][0] == "True" and "half spaces" in runs[False][1]

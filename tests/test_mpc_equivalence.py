@@ -1,7 +1,7 @@
 """The fast MPC path solves the same problem as the slow, simple ones.
 
-* the vectorised ProblemBuilder.build equals the original per-sample builder;
-* the persistent-OSQP backend equals Drake's OsqpSolver on the same program;
+* the vectorised ProblemBuilder.build equals the per-sample builder;
+* the persistent-OSQP solve equals Drake's OsqpSolver on the same program (tests/oracles.py);
 * the sparse QP (states and slots as variables) decisions equal the paper's condensed QP (eqs. 9, 12, 13) on a
   recorded closed-loop sequence that contains a push.
 """
@@ -13,9 +13,10 @@ import pytest
 from drake_dcm.apps.bench import configure, record_states, replay
 from drake_dcm.model.dynamics import COP, HD
 from drake_dcm.mpc.sparse_qp import SparseDcmMpc
-from drake_dcm.mpc.problem import _build_reference
+from drake_dcm.mpc.reference import build_reference
 from drake_dcm.config.load import load_scenario
 from drake_dcm.mpc.tick import MpcTick
+from oracles import DrakeQp, full_hessian, program, program_matrices
 
 TOL = 1e-4
 
@@ -46,7 +47,7 @@ def _same_tickdata(a, b, tol=1e-12):
 @pytest.mark.parametrize("name", ["paper_comparison", "paper_fig2"])
 def test_vectorised_builder_equals_reference(name):
     s = load_scenario(name)
-    tick = MpcTick(s, mpc_factory=lambda: None)
+    tick = MpcTick(s, mpc_factory=lambda b: None)
     b, plan = tick.builder, tick.plan
     rng = np.random.default_rng(1)
     for t in np.arange(0.0, plan.duration + 0.5, 0.037):
@@ -55,7 +56,7 @@ def test_vectorised_builder_equals_reference(name):
         psi0 = rng.normal(size=(2, 5))
         for est in (None, estimate):
             _same_tickdata(b.build(t, psi0, footholds, est),
-                           _build_reference(b, t, psi0, footholds, est))
+                           build_reference(b, t, psi0, footholds, est))
 
 
 def test_fast_tick_matches_condensed_reference(recorded):
@@ -65,12 +66,13 @@ def test_fast_tick_matches_condensed_reference(recorded):
     assert r["fallbacks"] == 0
     assert r["ticks_over_tolerance"] == 0, dev
     assert dev["cop"] < TOL and dev["hdot"] < TOL and dev["footsteps"] < TOL, dev
-    # ... and so do the whole planned CoP and Hdot (at this N; see mpc.SCHEDULE)
+    # ... and so do the whole planned CoP and Hdot (at this N; see mpc.solver.schedule)
     assert r["ticks_plan_over_tolerance"] == 0, dev
     assert dev["plan_cop"] < TOL and dev["plan_hdot"] < TOL, dev
 
 
 def _tickdata_sequence(s, times, states):
+    """(tick, the TickData of every tick, the final MpcState, the outputs) of a replay."""
     tick = MpcTick(s)
     seq = []
     build = tick.builder.build
@@ -80,20 +82,32 @@ def _tickdata_sequence(s, times, states):
         seq.append(d)
         return d
     tick.builder.build = spy
+    state, outs = tick.initial_state(), []
     for t, x in zip(times, states):
-        tick.step(float(t), x)
-    return tick, seq
+        state, out = tick.step(state, float(t), x)
+        outs.append(out)
+    return tick, seq, state, outs
 
 
-def test_persistent_backend_equals_drake_backend(recorded):
-    s, times, states = recorded
-    tick, seq = _tickdata_sequence(s, times, states)
-    b = tick.builder
-    fast = SparseDcmMpc(b.N, b.m, b.Tk, s.mpc.weights, b.mg, s.mpc.solver.eps)
-    slow = SparseDcmMpc(b.N, b.m, b.Tk, s.mpc.weights, b.mg, 1e-7, backend="drake")
-    active = 0
+def _solve_all(mpc, seq):
+    """The solutions of ``mpc`` for the ticks ``seq`` in order, the state carried over."""
+    state, sols = None, []
     for d in seq:
-        a, c = fast.solve(d), slow.solve(d)
+        sol = mpc.solve(d, state)
+        state = sol.solver_state
+        sols.append(sol)
+    return sols
+
+
+def test_persistent_osqp_equals_drake_osqp(recorded):
+    s, times, states = recorded
+    tick, seq, _, _ = _tickdata_sequence(s, times, states)
+    b = tick.builder
+    fast = SparseDcmMpc.for_problem(b, s.mpc.weights, s.mpc.solver)
+    slow = DrakeQp(SparseDcmMpc.for_problem(b, s.mpc.weights, s.mpc.solver), eps=1e-7)
+    active = 0
+    for d, a in zip(seq, _solve_all(fast, seq)):
+        c = slow.solve(d)
         assert a.ok and c.ok, (a.status, c.status)
         for comp in (COP, HD):
             assert np.abs(a.psi[:, :, comp] - c.psi[:, :, comp]).max() < TOL
@@ -108,12 +122,12 @@ def test_persistent_backend_equals_drake_backend(recorded):
 
 def test_osqp_workspace_matches_the_program(recorded):
     s, times, states = recorded
-    tick, seq = _tickdata_sequence(s, times[:3], states[:3])
+    tick, seq, _, outs = _tickdata_sequence(s, times[:3], states[:3])
     mpc = tick.mpc
-    P, q, A, lo, hi = mpc.program_matrices()
+    P, q, A, lo, hi = program_matrices(program(mpc, outs[-1].solution.data)[0])
     Ax, lo0, hi0 = mpc.rows.values(seq[-1])
     Px, q0 = mpc.cost.values(seq[-1])
-    assert np.allclose(P, mpc.full_hessian(Px)) and np.allclose(P, P.T)
+    assert np.allclose(P, full_hessian(mpc, Px)) and np.allclose(P, P.T)
     assert np.all(np.linalg.eigvalsh(P) > -1e-9)
     assert np.allclose(q, q0)
     assert np.allclose(A, mpc.rows.matrix(Ax).toarray())
@@ -130,10 +144,10 @@ def test_osqp_scaled_workspace_equals_the_program(recorded):
     """The fixed equilibration is only a change of variables: OSQP's (scaled) data,
     unscaled, is the program's."""
     s, times, states = recorded
-    tick, seq = _tickdata_sequence(s, times[:2], states[:2])
+    tick, seq, state, outs = _tickdata_sequence(s, times[:2], states[:2])
     mpc = tick.mpc
-    sc = mpc.scaling
-    Px, q, Ax, lo, hi = mpc.last_data
+    sc = state.solver.scaling
+    Px, q, Ax, lo, hi = outs[-1].solution.data
     Ps = mpc.cost.matrix(Px * sc.fP).toarray()
     As = mpc.rows.matrix(Ax * sc.fA).toarray()
     D, E = np.diag(sc.D), np.diag(sc.E)
@@ -148,7 +162,7 @@ def test_folded_slots_solve_the_same_problem(recorded):
     from drake_dcm.mpc.problem import fold_fixed_slots
     s, times, states = recorded
     s = dc.replace(s, mpc=dc.replace(s.mpc, mode="cop+cmp"))
-    tick, seq = _tickdata_sequence(s, times[:12], states[:12])
+    tick, seq, _, _ = _tickdata_sequence(s, times[:12], states[:12])
     b = tick.builder
     assert tick.mpc.lay.m == 0 and not tick.mpc.free_slots
     oracle = CondensedDcmMpc(b.N, b.m, b.Tk, s.mpc.weights, b.mg)
@@ -173,15 +187,14 @@ def test_layout_without_cmp_solves_the_same_problem(recorded, mode):
     layout: that mode is compared at eps 1e-8 only.)"""
     s, times, states = recorded
     s = dc.replace(s, mpc=dc.replace(s.mpc, mode=mode))
-    tick, seq = _tickdata_sequence(s, times, states)
+    tick, seq, _, _ = _tickdata_sequence(s, times, states)
     b = tick.builder
     assert not tick.mpc.lay.cmp and tick.mpc.lay.n == 2 * (3 * b.N + tick.mpc.lay.m)
-    full = SparseDcmMpc(b.N, b.m, b.Tk, s.mpc.weights, b.mg, 1e-8, free_slots=b.steps_on)
-    reduced = SparseDcmMpc(b.N, b.m, b.Tk, s.mpc.weights, b.mg, 1e-8, free_slots=b.steps_on,
-                           cmp=False)
+    tight = dc.replace(s.mpc.solver, eps=1e-8)
+    full = SparseDcmMpc.for_problem(b, s.mpc.weights, tight, cmp=True)
+    reduced = SparseDcmMpc.for_problem(b, s.mpc.weights, tight, cmp=False)
     assert full.lay.cmp and reduced.rows.n_rows < full.rows.n_rows
-    for d in seq[::3]:
-        a, c = full.solve(d), reduced.solve(d)
+    for d, a, c in zip(seq[::3], _solve_all(full, seq[::3]), _solve_all(reduced, seq[::3])):
         assert a.ok and c.ok, (a.status, c.status)
         assert np.abs(a.psi[:, :, COP] - c.psi[:, :, COP]).max() < TOL
         assert np.abs(a.slots - c.slots).max() < TOL
@@ -198,16 +211,16 @@ def test_memoised_tick_data_give_the_same_commands(recorded, mode):
     what one that builds everything commands."""
     s, times, states = recorded
     s = dc.replace(s, mpc=dc.replace(s.mpc, mode=mode))
-    first = MpcTick(s)
-    first.memoise = True
+    first = MpcTick(s, memoise=True)
+    state = first.initial_state()
     for t, x in zip(times, states):
-        first.step(t, x)                                  # fills its memos
+        state, _ = first.step(state, t, x)                 # fills its memos
     other = states + np.array([0.01, -0.005, 0.0, 0.05, 0.02, 0.0])
-    fresh, reuse = MpcTick(s), MpcTick(s)
-    reuse.memoise = True
+    fresh, reuse = MpcTick(s), MpcTick(s, memoise=True)
     reuse._static, reuse.mpc._static = first._static, first.mpc._static
+    sa, sb = fresh.initial_state(), reuse.initial_state()
     for t, x in zip(times, other):
-        a, b = fresh.step(t, x), reuse.step(t, x)
+        (sa, a), (sb, b) = fresh.step(sa, t, x), reuse.step(sb, t, x)
         for f in ("cop", "cmp", "hdot", "h", "dcm", "com", "footsteps"):
             assert np.array_equal(getattr(a, f), getattr(b, f)), (t, f)
     # every tick of the second run came from the memos (none added)

@@ -156,19 +156,21 @@ def _restored_and_full(s, cases):
     for c in cases:
         sc = sw.case_scenario(s, c)
         pairs.append((prefix.verdict(sc), run_lipm_verdict(sc)))
-        failures += next(reversed(prefix.prefixes.values()))[0].controller.tick.failures
+        run = next(reversed(prefix.prefixes.values()))[0]
+        ctx = run.controller.GetMyContextFromRoot(run.sim.get_context())
+        failures += run.controller.mpc_state(ctx).failures
     for c, (restored, full) in zip(cases, pairs):
         assert restored == full, (c, restored, full)
     return pairs, failures
 
 
-def test_prefix_restored_verdicts_equal_full_runs(scenario, monkeypatch):
+def test_prefix_restored_verdicts_equal_full_runs(scenario):
     """Cases around the recovery threshold of a cell (and one that falls late, and one
     of another mode) give, continued from a shared pre-push simulation, exactly the
     verdict of their full run: recovered, fell_at, t_end. Then again with the active-set
     solves off and capped ADMM iterates refused, so that ticks fall back and the next
-    ones restart ADMM from its last iterate (state a restored copy must carry too)."""
-    from drake_dcm.mpc.sparse_qp import SparseDcmMpc
+    ones restart ADMM from the last good solution with the failure streak's cap (state a
+    restored context must carry too)."""
     st = scenario.push.start
     cases = [sw.Case("cop+steps+cmp", "fwd", st, f) for f in (620.0, 630.0, 635.0, 645.0)]
     cases += [sw.Case("cop+steps+cmp", "back", st, 0.0), sw.Case("cop+steps+cmp", "fwd", st, 0.0),
@@ -176,8 +178,8 @@ def test_prefix_restored_verdicts_equal_full_runs(scenario, monkeypatch):
     pairs, _ = _restored_and_full(scenario, cases)
     edge = [full for _, full in pairs[:4]]
     assert any(v["recovered"] for v in edge) and any(v["fell_at"] for v in edge)
-    for name, value in (("ACTIVE_SET_ITERS", 0), ("ACTIVE_SET_AFTER", 0), ("ACCEPT_PRIM", 1e-5)):
-        monkeypatch.setattr(SparseDcmMpc, name, value)
+    solver = scenario.mpc.solver
+    solver.active_set_iters, solver.active_set_after, solver.accept_prim = 0, 0, 1e-5
     _, failures = _restored_and_full(scenario, [sw.Case("cop+steps+cmp", "back", st, f)
                                                 for f in (600.0, 500.0, 650.0)])
     assert failures > 0

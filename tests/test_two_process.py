@@ -56,8 +56,8 @@ def test_two_processes_over_udp(route, tmp_path):
                                                             "lcm-logger")
     logger = None
     if os.path.exists(logger_exe):
-        # its own session: the console script runs the binary as a child, which a plain
-        # terminate() of the script left running after the test
+        # its own session: the console script runs the binary as a child, which only a
+        # signal to the whole process group stops
         logger = subprocess.Popen([logger_exe, f"--lcm-url={URL}", "--quiet", str(logfile)],
                                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
                                   start_new_session=True)
@@ -91,7 +91,7 @@ def test_two_processes_over_udp(route, tmp_path):
                                          int(m[5]))
     assert t == pytest.approx(3.0) and sent >= 1450        # ROBOT_COMMAND at 500 Hz
     assert rejected == 0 and trips == 0
-    assert dropped < 150        # loopback UDP through the python lcm bridge: ~0
+    assert dropped < 150        # loopback UDP through the bridge: ~0
     m = re.search(r"robot-sim: t = ([\d.]+) s .*states sent (\d+).*commands received (\d+)",
                   r_out)
     assert m and float(m[1]) == pytest.approx(3.0) and int(m[3]) > 1250, r_out

@@ -1,5 +1,6 @@
 """WholeBodyController: static QP, fallback, closed-loop standing, one-leg balance,
-tracking of the planned angular momentum (desired_h), the controller subdiagram's wiring."""
+tracking of the planned angular momentum (desired_h), the controller subdiagram's wiring,
+its state in the Context (a cloned Context branches exactly) and its status port."""
 import time
 
 import numpy as np
@@ -12,8 +13,8 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
 from drake_dcm import robot
-from drake_dcm.systems.whole_body_controller import (WbcParams, WholeBodyController,
-                                                     dcm_tracking_com_acc)
+from drake_dcm.config.wbc import WbcParams, walking_wbc_params
+from drake_dcm.systems.whole_body_controller import STATUS_SIZE, WholeBodyController
 
 G = 9.81
 
@@ -44,8 +45,7 @@ def _fix_inputs(wbc, context, x, com, sched=(1.0, 1.0), swing=None, h=None):
 
 
 def _tick(wbc, context):
-    update = wbc.EvalUniquePeriodicDiscreteUpdate(context)
-    context.SetDiscreteState(update.get_vector(0).value())
+    context.SetDiscreteState(wbc.EvalUniquePeriodicDiscreteUpdate(context))
     return (wbc.GetOutputPort("joint_torques").Eval(context),
             wbc.GetOutputPort("contact_forces").Eval(context),
             wbc.GetOutputPort("status").Eval(context))
@@ -58,7 +58,7 @@ def test_ports(standing):
         assert wbc.HasInputPort(name)
     assert wbc.GetInputPort("desired_h").size() == 3
     assert wbc.GetOutputPort("joint_torques").size() == robot.NUM_JOINTS
-    assert wbc.GetOutputPort("status").size() == 3
+    assert wbc.GetOutputPort("status").size() == STATUS_SIZE == 5
     assert wbc.GetOutputPort("contact_forces").size() == 24
 
 
@@ -133,30 +133,12 @@ def test_nan_fallback(standing):
     assert status[0] == 1.0 and status[2] == 2.0
 
 
-def test_dcm_tracking_law():
-    omega = np.sqrt(G / 0.8)
-    com = np.array([0.01, -0.02, 0.79])
-    com_vel = np.array([0.1, 0.05, 0.01])
-    xi = com + com_vel / omega
-    dcm_des = np.array([0.03, 0.0, 0.8])
-    cmp_des = np.array([0.02, 0.01, 0.0])
-    acc, cmp_cmd = dcm_tracking_com_acc(com, com_vel, omega, dcm_des, cmp_des, 2.0,
-                                        com_z_des=0.8, kp_z=100.0, kd_z=20.0)
-    r = cmp_des[:2] + 2.0 * (xi[:2] - dcm_des[:2])
-    np.testing.assert_allclose(cmp_cmd[:2], r)
-    np.testing.assert_allclose(acc[:2], omega ** 2 * (com[:2] - r))
-    np.testing.assert_allclose(acc[2], 100.0 * 0.01 - 20.0 * 0.01)
-    # at the desired DCM with CMP = desired CMP the DCM dynamics are nominal
-    acc, cmp_cmd = dcm_tracking_com_acc(com, com_vel, omega, xi, cmp_des, 3.0)
-    np.testing.assert_allclose(cmp_cmd[:2], cmp_des[:2])
-
-
 def _closed_loop(com_offset, params=None):
     builder = DiagramBuilder()
-    plant, _ = AddMultibodyPlantSceneGraph(builder, 1e-3)
+    plant, sg = AddMultibodyPlantSceneGraph(builder, 1e-3)
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
     robot.add_humanoid(plant)
-    robot.add_ground(plant, mu=1.0)
+    robot.add_ground(plant, mu=1.0, scene_graph=sg)
     plant.Finalize()
     ctx0 = plant.CreateDefaultContext()
     robot.standing_posture(plant, ctx0)
@@ -199,8 +181,8 @@ def test_closed_loop_standing_com_shift():
     wall = time.perf_counter() - t0
     c = plant.CalcCenterOfMassPositionInWorld(pctx)
     status = wbc.GetOutputPort("status").Eval(wbc.GetMyContextFromRoot(sim.get_context()))
-    print(f"\nstanding 2 s: real-time factor {2.0 / wall:.2f}, WBC solve median "
-          f"{1e3 * np.median(wbc.solve_times):.2f} ms, CoM shift {c - c0}")
+    print(f"\nstanding 2 s: real-time factor {2.0 / wall:.2f}, last WBC solve "
+          f"{1e3 * status[1]:.2f} ms ({status[4]:.0f} iterations), CoM shift {c - c0}")
     assert status[2] == 0.0
     assert abs(c[0] - (c0[0] + 0.02)) < 0.01
     assert abs(c[1] - c0[1]) < 0.005 and abs(c[2] - c0[2]) < 0.02
@@ -434,3 +416,91 @@ def test_swing_knee_bends_while_its_foot_rises(standing):
     assert acc["off"] < bound - 5.0, acc
     assert acc["rising"] > bound - 0.1, acc
     assert acc["falling"] < bound - 5.0, acc
+
+
+def _walking_inputs(plant, ctx, k, rng):
+    """Tick k of a made-up walk: small random joint velocities, a moving CoM target,
+    double support, right support, double support, left support."""
+    x = plant.GetPositionsAndVelocities(ctx).copy()
+    x[plant.num_positions():] = 0.05 * rng.standard_normal(plant.num_velocities())
+    c = plant.CalcCenterOfMassPositionInWorld(ctx)
+    sched = [(1, 1), (1, 1), (0, 1), (0, 1), (1, 1), (1, 0), (1, 1)][k % 7]
+    swing = np.zeros(12)
+    for i, frame in enumerate(robot.foot_frames(plant)):
+        swing[6 * i:6 * i + 3] = frame.CalcPoseInWorld(ctx).translation() + [0.02, 0.0, 0.03]
+    return x, c + [0.01 * np.sin(k), 0.005 * k, 0.0], np.array(sched, float), swing
+
+
+def _tick_walk(wbc, context, inputs):
+    x, com, sched, swing = inputs
+    _fix_inputs(wbc, context, x, com, sched=sched, swing=swing)
+    _, _, status = _tick(wbc, context)
+    return np.concatenate([wbc.GetOutputPort("joint_torques").Eval(context),
+                           wbc.GetOutputPort("contact_forces").Eval(context),
+                           status[[0, 2, 4]]])     # (not the measured times)
+
+
+@pytest.mark.parametrize("params", [walking_wbc_params(), WbcParams()],
+                         ids=["walking", "default"])
+def test_a_cloned_context_branches_exactly(standing, params):
+    """The warm start is in the Context and the OSQP problems are caches: a Context
+    cloned mid-run continues exactly like the original, even with another Context's
+    solves in between, and so does a copy of its state in a second controller (fresh
+    OSQP problems). (With the OSQP iterates kept in the problems from solve to solve,
+    the branches differ.)"""
+    plant, ctx, _ = standing
+    rng = np.random.default_rng(3)
+    seq = [_walking_inputs(plant, ctx, k, rng) for k in range(14)]
+    wbc = WholeBodyController(plant, mu=0.7, params=params)
+    a = wbc.CreateDefaultContext()
+    for k in range(5):
+        _tick_walk(wbc, a, seq[k])
+    b = a.Clone()
+    out_a = [_tick_walk(wbc, a, seq[k]) for k in range(5, 14)]
+    other = WholeBodyController(plant, mu=0.7, params=params)
+    c = other.CreateDefaultContext()
+    c.SetDiscreteState(b.get_discrete_state())
+    d = wbc.CreateDefaultContext()
+    for i, k in enumerate(range(5, 14)):
+        _tick_walk(wbc, d, seq[(k + 3) % 14])       # another Context's solve in between
+        np.testing.assert_array_equal(_tick_walk(wbc, b, seq[k]), out_a[i])
+        np.testing.assert_array_equal(_tick_walk(other, c, seq[k]), out_a[i])
+    assert all(o[-3] == 1.0 for o in out_a)          # every solve succeeded
+    assert len({o[-1] for o in out_a}) > 1           # warm starts that differ
+
+
+def test_status_reports_times_and_iterations(standing):
+    plant, ctx, wbc = standing
+    x = plant.GetPositionsAndVelocities(ctx)
+    context = wbc.CreateDefaultContext()
+    warm0 = wbc.warm_start(context)
+    assert not warm0.x.any() and not warm0.dual.any()
+    _fix_inputs(wbc, context, x, plant.CalcCenterOfMassPositionInWorld(ctx))
+    _, f, status = _tick(wbc, context)
+    ok, wall, failures, cpu, iterations = status
+    assert ok == 1.0 and failures == 0.0
+    assert 0.0 < cpu < 1.0 and 0.0 < wall < 1.0
+    assert iterations >= 1 and iterations == int(iterations)
+    # the tick's solution [vdot, f] is the next warm start
+    warm = wbc.warm_start(context)
+    np.testing.assert_allclose(warm.x[plant.num_velocities():], f, rtol=0, atol=1e-9)
+    assert warm.dual[3].any() and not warm.dual[:3].any()    # double support only
+    # warm-started from it, the same QP needs fewer iterations
+    _, _, status2 = _tick(wbc, context)
+    assert status2[4] < iterations
+
+
+def test_drake_backend_agrees(standing):
+    """The Drake OsqpSolver back end (the full problem, set up per solve) finds the same
+    static forces as the persistent OSQP problems."""
+    plant, ctx, wbc = standing
+    x = plant.GetPositionsAndVelocities(ctx)
+    c = plant.CalcCenterOfMassPositionInWorld(ctx)
+    z = np.zeros(3)
+    drake = WholeBodyController(plant, mu=0.7, params=WbcParams(backend="drake"))
+    a = wbc.solve(x, c, z, z, z, [1, 1], np.zeros(12))
+    b = drake.solve(x, c, z, z, z, [1, 1], np.zeros(12))
+    assert a.ok and b.ok and b.iterations > 0
+    np.testing.assert_allclose(b.forces.reshape(8, 3)[:, 2].sum(),
+                               a.forces.reshape(8, 3)[:, 2].sum(), rtol=1e-3)
+    np.testing.assert_allclose(b.tau, a.tau, atol=0.5)

@@ -5,8 +5,8 @@
 2. Replays it, for every horizon N and preview-step count, first through
    (a) the fast tick: :class:`drake_dcm.mpc.tick.MpcTick` as the controller runs it
        (vectorised builder + persistent OSQP workspace), everything a tick does;
-   then, in a second pass over the same ticks, (b) the naive reference: the original per-sample builder
-       (:func:`drake_dcm.mpc.problem._build_reference`) + the condensed QP of
+   then, in a second pass over the same ticks, (b) the naive reference: the per-sample builder
+       (:func:`drake_dcm.mpc.reference.build_reference`) + the condensed QP of
        :mod:`drake_dcm.mpc.condensed`, a new MathematicalProgram solved with Drake's
        OsqpSolver, on the SAME TickData the fast tick built;
    checks that the decisions agree to TOLERANCE (the commanded CoP and Hdot, the
@@ -58,6 +58,8 @@ def add_parser(sub):
     p.add_argument("--scenario", default="paper_comparison")
     p.add_argument("--ticks", type=int, default=300, help="ticks replayed per configuration")
     p.add_argument("--json", help="write the results to this file")
+    from drake_dcm.apps.common import add_set_argument
+    add_set_argument(p)
     p.set_defaults(func=cmd_bench)
     return p
 
@@ -100,13 +102,14 @@ def replay(s, times, states, naive: bool = True):
     """Replay (t, com_state) through the fast tick, then (optionally) the naive reference.
 
     The two run in separate passes over the same ticks: interleaved, the naive
-    reference's solver threads and its memory traffic were measured to inflate the
-    fast tick's own time by about 35 %. The naive pass solves, for every tick, the
+    reference's solver threads and its memory traffic would inflate the fast tick's own
+    time. The naive pass solves, for every tick, the
     problem the fast tick was given (same arguments to the builder)."""
     from drake_dcm.mpc.condensed import CondensedDcmMpc
-    from drake_dcm.mpc.problem import _build_reference
+    from drake_dcm.mpc.reference import build_reference
     from drake_dcm.mpc.tick import OK, MpcTick
     fast = MpcTick(s)
+    state = fast.initial_state()
     b = fast.builder
     seen = {}
     build = b.build
@@ -126,16 +129,17 @@ def replay(s, times, states, naive: bool = True):
     fallbacks = 0
     for t, x in zip(times, states):
         t0, c0 = time.perf_counter(), time.thread_time()
-        out = fast.step(float(t), x)
+        state, out = fast.step(state, float(t), x)
         t_fast.append(time.perf_counter() - t0)
         t_cpu.append(time.thread_time() - c0)
         iters.append(out.iterations)
-        for k, v in dict(build=seen.get("build", 0.0), **getattr(fast.mpc, "timing", {})).items():
+        sol = out.solution
+        timing = sol.timing if sol is not None else {}
+        for k, v in dict(build=seen.get("build", 0.0), **timing).items():
             phases.setdefault(k, []).append(v)
         if out.status != OK:
             fallbacks += 1
-        if naive:
-            sol = fast.last
+        if naive and sol is not None:
             record.append((seen["args"], out.status == OK, sol.psi[:, :, COP].copy(),
                            sol.psi[:, :, HD].copy(), sol.slots.copy()))
     res = dict(N=b.N, steps=b.m, horizon_s=float(b.offsets[-1]), ticks=len(t_fast),
@@ -150,7 +154,7 @@ def replay(s, times, states, naive: bool = True):
     over = over_plan = 0
     for args, ok, cop, hd, slots in record:
         t0 = time.perf_counter()
-        d = _build_reference(b, *args)
+        d = build_reference(b, *args)
         ref = ref_solver.solve(d)
         t_naive.append(time.perf_counter() - t0)
         if not ok or not ref.ok:
@@ -187,12 +191,16 @@ def simulation_timing(s, total: float = 10.0):
 
 
 def cmd_bench(args):
-    from drake_dcm.config.load import load_scenario
+    from drake_dcm.apps.common import check_output_path, scenario_with_overrides
+    check_output_path(args.json, "--json")
     horizons = _positive_ints(args.horizons, "--horizons")
     steps = _positive_ints(args.steps, "--steps")
     if args.ticks <= 0:
         raise UserError(f"--ticks: expected a positive integer, got {args.ticks}")
-    s = load_scenario(args.scenario)
+    s = scenario_with_overrides(args)
+    for m in steps:         # a configuration the scenario refuses is refused before the recording
+        for N in horizons:
+            configure(s, N, m)
     times, states = record_states(s)
     # Start the replay a little before the push so that it is inside the window.
     start = int(max(0, min(len(times) - args.ticks, round((s.push.start - 0.5) / s.mpc.period))))

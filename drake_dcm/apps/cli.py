@@ -1,4 +1,5 @@
-"""`drake-dcm`: simulate | scenarios | sweep | bench | controller | robot-sim | plot-log | compare-logs.
+"""`drake-dcm`: simulate | scenarios | config | sweep | bench | controller | robot-sim |
+plot-log | compare-logs.
 
 User errors (bad scenario, bad option, unreadable file) print one line
 ``drake-dcm: error: ...`` on stderr and exit with status 2, without a traceback.
@@ -18,7 +19,7 @@ class _Parser(argparse.ArgumentParser):
 
 def parser() -> argparse.ArgumentParser:
     from drake_dcm.apps import bench, compare_logs, lcm_commands, scenarios, simulate, sweep
-    p = _Parser(prog="drake-dcm", description=__doc__.splitlines()[0])
+    p = _Parser(prog="drake-dcm", description=" ".join(__doc__.split("\n\n")[0].split()))
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
     for app in (scenarios, simulate, sweep, compare_logs, bench):
         app.add_parser(sub)

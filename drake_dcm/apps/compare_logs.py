@@ -9,11 +9,11 @@ one object instead. Exit 0, or 2 on a bad file.
 """
 from __future__ import annotations
 
-from drake_dcm.errors import UserError
-
 import json
 
 import numpy as np
+
+from drake_dcm.errors import UserError
 
 
 def com_at(log: dict, times: np.ndarray) -> np.ndarray:
@@ -39,7 +39,11 @@ def _load(path):
     try:
         with np.load(path) as z:
             log = {k: z[k] for k in ("t", "com")}
-    except (OSError, ValueError, KeyError) as e:
+    except FileNotFoundError:
+        raise UserError(f"{path}: no such file") from None
+    except IsADirectoryError:
+        raise UserError(f"{path}: a folder, not a run log") from None
+    except (OSError, ValueError, KeyError, AttributeError, TypeError) as e:  # (.npy: no archive)
         raise UserError(f"{path}: not a run log with 't' and 'com' ({type(e).__name__})")
     if log["t"].ndim != 1 or log["com"].shape != (len(log["t"]), 3) or len(log["t"]) < 2:
         raise UserError(f"{path}: 't' and 'com' do not match (shapes {log['t'].shape}, "

@@ -1,4 +1,5 @@
-"""ControllerProcess: the walking controller behind LCM and its loop (start-up, pacing, re-arm, counters)."""
+"""ControllerProcess: the walking controller behind LCM and its loop (start-up, pacing, re-arm,
+counters). Its timeouts, leads and channels are the scenario's ``lcm`` section."""
 from __future__ import annotations
 
 import sys
@@ -6,31 +7,30 @@ import time
 
 import numpy as np
 
-from drake_dcm.apps.process_common import (CHUNK, FIRST_STATE_TIMEOUT, MAX_LEAD, PACE_STEP, START_GRACE,
-                                           _cpu_per_sim_s, _ms)
+from drake_dcm.apps.process_common import CHUNK, PACE_STEP, _cpu_per_sim_s, _ms
 from drake_dcm.errors import UserError
 from drake_dcm.lcm_io.bridge import pump
-from drake_dcm.lcm_io.validation import MODE_NORMAL
+from drake_dcm.lcm_io.validation import MODE_NORMAL, Rejected, parse
 from drake_dcm.lcm_io.wire import COMMAND, STATE, WireError
-from drake_dcm.stations.hardware_station import (COMMAND_CHANNEL, REARM_CHANNEL, STATE_CHANNEL,
-                                                 WATCHDOG_TIMEOUT)
 
 
 class ControllerProcess:
     """The controller side: build_hardware + its loop (first-state wait, re-arm,
     counters). Usable in-process (``memq://``) by tests: ``wait_first_state``,
-    ``start``, ``advance_to``, ``rearm``, ``counters``. ``log`` False (``controller``
-    without ``--log``): only the logger the counters need."""
+    ``advance_to``, ``rearm``, ``counters``. ``scenario.lcm`` gives the channels, the
+    watchdog timeout, ``first_state_timeout``, ``max_lead``, ``start_grace`` and the
+    scenario-name period. ``log`` False (``controller`` without ``--log``): only the
+    logger the counters need. Bus taps (states seen, commands sent, wall-clock
+    latencies) are process bookkeeping, not state of the diagram."""
 
-    def __init__(self, scenario, lcm, watchdog_timeout=WATCHDOG_TIMEOUT, auto_rearm=False,
-                 realtime_rate=None, scenario_ref=None, pace_to_robot=None,
-                 max_lead=MAX_LEAD, bridge=None, log=True):
+    def __init__(self, scenario, lcm, auto_rearm=False, realtime_rate=None, scenario_ref=None,
+                 pace_to_robot=None, bridge=None, log=True):
         from pydrake.systems.analysis import Simulator
         from drake_dcm.stations.hardware_station import build_hardware
         self.lcm, self.bridge = lcm, bridge
         self.scenario_ref = scenario_ref or scenario.name
-        self.diagram, self.parts = build_hardware(scenario, lcm,
-                                                  watchdog_timeout=watchdog_timeout, log=log)
+        self.diagram, self.parts = build_hardware(scenario, lcm, log=log)
+        self.config = c = self.parts["scenario"].lcm
         self.decoder = self.parts["decoder"]
         self.auto_rearm = auto_rearm
         self.sim = Simulator(self.diagram)
@@ -46,17 +46,18 @@ class ControllerProcess:
         self.state_rx_wall = {}        # utime -> wall time of receipt
         self.commands = 0
         self.damping_commands = 0
-        self.lcm.Subscribe(STATE_CHANNEL, self._on_state)
-        self.lcm.Subscribe(REARM_CHANNEL, self._on_rearm)
-        self.lcm.Subscribe(COMMAND_CHANNEL, self._on_command)
+        self.lcm.Subscribe(c.state_channel, self._on_state)
+        self.lcm.Subscribe(c.rearm_channel, self._on_rearm)
+        self.lcm.Subscribe(c.command_channel, self._on_command)
         self.command_latency_wall = []  # publish (wall) - receipt of the state answered
         self.realtime_rate = realtime_rate or 0.0
         self.pace_to_robot = bool(realtime_rate) if pace_to_robot is None else pace_to_robot
-        self.max_lead = float(max_lead)
         self._utime0 = None
         self.robot_time = 0.0          # newest robot utime seen, from the first one [s]
         self.last_state_wall = None
         self.paced_wall = 0.0          # wall time spent waiting for the robot's clock
+        self._meta_t = None            # controller time of the last scenario-name message
+        self.wall_start = self.cpu_start = None
 
     # -- bus taps ---------------------------------------------------------------
     def _on_state(self, data):
@@ -95,18 +96,18 @@ class ControllerProcess:
             self.command_latency_wall.append(time.monotonic() - t_rx)
 
     # -- start-up ---------------------------------------------------------------
-    def wait_first_state(self, timeout=FIRST_STATE_TIMEOUT, interrupt=None):
+    def wait_first_state(self, timeout=None, interrupt=None):
         """Block until a valid robot state arrived (UserError on a joint-name mismatch
-        or after ``timeout`` s wall), load it into the decoder and start the clock."""
-        from drake_dcm.lcm_io.joint_map import JointMap
-        from drake_dcm.lcm_io.validation import parse, Rejected
-        jm = JointMap(self.parts["plant"])
+        or after ``timeout`` s wall, default ``lcm.first_state_timeout``), load it into
+        the decoder and start the clock."""
+        jm = self.decoder.jmap
+        timeout = self.config.first_state_timeout if timeout is None else timeout
         t0 = time.monotonic()
         while True:
             while self._first is None:
                 if time.monotonic() - t0 > timeout:
-                    raise UserError(f"no robot state on {STATE_CHANNEL} within {timeout:g} s "
-                                      f"(is robot-sim running on the same LCM URL?)")
+                    raise UserError(f"no robot state on {self.config.state_channel} within "
+                                    f"{timeout:g} s (is robot-sim running on the same LCM URL?)")
                 if interrupt is not None and interrupt.hit:
                     raise KeyboardInterrupt
                 pump(self.lcm, self.bridge, 10)
@@ -136,9 +137,8 @@ class ControllerProcess:
         self.decoder.rearm(self.root)
         self.rearms += 1
 
-    def _publish_metadata(self):
-        from drake_dcm.apps.plot_log import METADATA_CHANNEL
-        self.lcm.Publish(METADATA_CHANNEL, str(self.scenario_ref).encode())
+    def _publish_scenario_name(self):
+        self.lcm.Publish(self.config.scenario_channel, str(self.scenario_ref).encode())
         self._meta_t = self.root.get_time()
 
     def _poll_trips(self, mem):
@@ -146,8 +146,9 @@ class ControllerProcess:
             self.trips.append(mem.last_trip_time)
 
     def _poll(self):
-        if self.root.get_time() - getattr(self, "_meta_t", -1e9) >= 1.0:
-            self._publish_metadata()
+        if self._meta_t is None or \
+                self.root.get_time() - self._meta_t >= self.config.scenario_period:
+            self._publish_scenario_name()
         mem = self.decoder._mem(self.decoder.GetMyContextFromRoot(self.root))
         self._poll_trips(mem)
         tripped = bool(mem.tripped)
@@ -164,13 +165,13 @@ class ControllerProcess:
         wait for fresh states, but at most half the watchdog timeout (wall, scaled by
         the real-time rate) after the last one, so a dead stream still trips the
         watchdog in (controller) time. Before the robot's clock starts (robot-sim's
-        hold re-sends t = 0) the wait is up to :data:`START_GRACE`: the robot's
+        hold re-sends t = 0) the wait is up to ``lcm.start_grace``: the robot's
         start-up does not trip the watchdog."""
         limit = 0.5 * self.decoder.timeout / max(self.realtime_rate, 1e-3)
         if self.robot_time <= 0.0:      # the robot's clock has not started yet (hold)
-            limit = START_GRACE
+            limit = self.config.start_grace
         t0 = time.monotonic()
-        while self.root.get_time() - self.robot_time > self.max_lead:
+        while self.root.get_time() - self.robot_time > self.config.max_lead:
             last = self.last_state_wall if self.last_state_wall is not None else t0
             if time.monotonic() - last > limit:
                 break
@@ -207,7 +208,7 @@ class ControllerProcess:
         ok = su > 0
         age = (t[ok] - (su[ok] - self._utime0) * 1e-6 if np.any(ok) and self._utime0 is not None
                else np.zeros(0))
-        wall = time.monotonic() - getattr(self, "wall_start", time.monotonic())
+        wall = time.monotonic() - self.wall_start if self.wall_start is not None else 0.0
         self._poll_trips(mem)
         return dict(t=self.root.get_time(), states_seen=len(self.state_seqs),
                     states_accepted=int(mem.accepted), dropped=dropped,

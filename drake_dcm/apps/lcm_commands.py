@@ -1,83 +1,145 @@
 """``drake-dcm controller | robot-sim | plot-log``: the walking controller and a simulated
-robot as two processes talking LCM (the hardware row of ARCHITECTURE.md's data flow).
+robot as two processes talking LCM: the same controller subdiagram as ``simulate``, with
+the LCM interface in place of the plant.
 
 ::
 
-  drake-dcm robot-sim  SCENARIO [--lcm-url URL] [--duration T] [--drop F] [--latency S]
-                       [--cut-start T --cut-duration D] [--log run.npz] [--sync]
-                       [--realtime-rate R]
+  drake-dcm robot-sim  SCENARIO [--lcm-url URL] [--duration T] [--command-timeout S]
+                       [--drop F] [--latency S] [--cut-start T --cut-duration D] [--seed N]
+                       [--sync [--max-lag S]] [--wait S] [--realtime-rate R] [--log run.npz]
   drake-dcm controller SCENARIO [--lcm-url URL] [--duration T] [--watchdog-timeout S]
-                       [--auto-rearm] [--realtime-rate R] [--log ctl.npz]
+                       [--auto-rearm] [--first-state-timeout S] [--max-lead S]
+                       [--mpc-time-limit S] [--realtime-rate R] [--log ctl.npz]
   drake-dcm plot-log   run.lcmlog --plot out.png [--scenario SCENARIO]
 
+Both also take ``--mode``, ``--push/--push-start/--push-duration`` (robot-sim
+applies the push) and ``--set PATH=VALUE`` (any scenario field).
+
+Configuration. The LCM URL, the channels, the timeouts, the periods and the pacing
+leads are the scenario's ``lcm`` section (:class:`drake_dcm.config.lcm.LcmConfig`;
+``drake-dcm config`` lists its fields); each option above that names one overrides
+that field for the run, after ``--set``: ``--lcm-url`` sets ``lcm.url``,
+``--watchdog-timeout`` ``lcm.watchdog_timeout``, ``--command-timeout``
+``lcm.command_timeout``, ``--first-state-timeout`` ``lcm.first_state_timeout``,
+``--max-lead`` ``lcm.max_lead``, ``--max-lag`` ``lcm.max_lag``, ``--mpc-time-limit``
+``lcm.mpc_time_limit``. The controller runs the MPC with ``mpc.solver.time_limit =
+lcm.mpc_time_limit`` (default 1.5 ms): a hard tick must not stall the real-time loop.
+
 Start-up. ``robot-sim`` holds the robot (clock stopped, standing start) and re-sends
-its initial state every 5 ms until the first valid command arrives; ``controller``
-waits for the first valid robot state, loads it and only then starts its clock (so
-the start-up order never trips the watchdog). Both then run with
+its initial state every ``lcm.hold_resend_period`` (5 ms) until the first valid
+command arrives; ``controller`` waits (at most ``--first-state-timeout``) for the
+first valid robot state, loads it and only then starts its clock, so the start-up
+order never trips the watchdog. Both then run with
 ``Simulator.set_target_realtime_rate(--realtime-rate)`` (default 1).
 
-Clocks. The controller never runs more than 2 ms ahead of the newest robot state's
-time (it waits for the robot, at most half the watchdog timeout of wall time, so a
-dead stream still trips the watchdog): on a robot this never binds, with a
-simulated robot slower than real time it keeps the plan in the robot's time.
-``robot-sim --sync`` is the converse (no more than ``--max-lag`` ahead of the
-controller's clock, the commands' utime): the pair then runs at the pace of the
-slower process, for machines that cannot run the controller in real time.
+Clocks. The controller never runs more than ``lcm.max_lead`` (2 ms) ahead of the
+newest robot state's time: it waits for the robot, at most half the watchdog timeout
+of wall time (``lcm.start_grace`` before the robot's clock starts), so a dead stream
+still trips the watchdog. On a robot this never binds; with a simulated robot slower
+than real time it keeps the plan in the robot's time. ``robot-sim --sync`` is the
+converse (no more than ``--max-lag`` plus ``--latency`` ahead of the controller's
+clock, the commands' utime; it stops waiting after ``lcm.sync_timeout`` of wall time
+without progress): the pair then runs at the pace of the slower process, for machines
+that cannot run the controller in real time.
 
 Transport. Off ``memq://`` each process talks to the network through
-:class:`LcmBridge`, drained each step (``udpm://``: :mod:`drake_dcm.lcm_io.udp`, LCM's
-wire format on plain sockets; other URLs: python lcm), because
-``DrakeLcm.HandleSubscriptions`` takes one datagram per call and loses messages at
-1 kHz when the loop is busy. The bus taps only check the messages' wire layout and read their
-header fields (:mod:`drake_dcm.lcm_io.wire`); the decoders validate and decode.
+:class:`~drake_dcm.lcm_io.bridge.LcmBridge`, drained each step (``udpm://``:
+:mod:`drake_dcm.lcm_io.udp`, LCM's wire format on plain sockets; other URLs: python
+lcm), because ``DrakeLcm.HandleSubscriptions`` takes one datagram per call and loses
+messages at 1 kHz when the loop is busy. The bus taps only check the messages' wire
+layout and read their header fields (:mod:`drake_dcm.lcm_io.wire`); the decoders
+validate and decode.
 
 Faults (robot side, on the ROBOT_STATE stream): ``--drop`` a random fraction of the
-messages, ``--latency`` a fixed delay, ``--cut-start/--cut-duration`` no messages at
-all for a window. The controller's watchdog trips when no valid state arrived for
-longer than ``--watchdog-timeout``: the commands switch to MODE_DAMPING, the status
-says ``watchdog_state = 1``; it stays tripped until re-armed by any message on
-``CONTROLLER_REARM`` (or automatically with ``--auto-rearm``, once fresh states flow
-again).
+messages (seeded by ``--seed``), ``--latency`` a fixed delay, ``--cut-start /
+--cut-duration`` no messages at all for a window. The controller's watchdog trips
+when no valid state arrived for longer than ``--watchdog-timeout``: the commands
+switch to MODE_DAMPING, the status says ``watchdog_state = 1``; it stays tripped until
+re-armed by any message on ``lcm.rearm_channel`` (CONTROLLER_REARM), or automatically
+with ``--auto-rearm`` once fresh states flow again. The robot driver damps the joints
+(``lcm.damping_leg`` / ``lcm.damping_upper``) when no valid command arrived for
+``--command-timeout``.
 
-Exit status: 0 done, 1 (robot-sim) the robot fell, 2 a user error (bad LCM URL,
-joint names of the robot do not match the model, ...), 130 interrupted; both print
-their counters on exit, also on Ctrl-C.
+Logs. ``--log`` writes each side's loggers (.npz; robot-sim's in the keys of the
+``simulate`` plots); ``plot-log`` draws the ``simulate`` plots from an lcm-logger
+recording of a run (:mod:`drake_dcm.apps.plot_log`).
+
+Exit status: 0 done, 1 (robot-sim) the robot fell or no command came within
+``--wait``, 2 a user error (bad option or LCM URL, joint names of the robot that do
+not match the model, no robot state within ``--first-state-timeout``, ...), 130
+interrupted; both print their counters on exit, also on Ctrl-C.
 """
 from __future__ import annotations
 
 import sys
 
-from drake_dcm.apps.common import scenario_with_overrides
+from drake_dcm.apps.common import (add_set_argument, check_humanoid_height, check_output_path,
+                                   scenario_with_overrides)
 from drake_dcm.apps.controller_process import ControllerProcess
-from drake_dcm.apps.process_common import (FIRST_STATE_TIMEOUT, MAX_LAG,
-    MPC_TIME_LIMIT, _Interrupt)
+from drake_dcm.apps.process_common import COUNTER_LOG_PERIOD, _Interrupt
 from drake_dcm.apps.robot_sim_process import RobotSimProcess
-from drake_dcm.errors import UserError
+from drake_dcm.config.fields import check_bounds
+from drake_dcm.config.lcm import LcmConfig
+from drake_dcm.errors import ConfigError, UserError
 from drake_dcm.lcm_io.bridge import open_lcm
-from drake_dcm.stations.hardware_station import (COMMAND_CHANNEL, COMMAND_TIMEOUT, DEFAULT_LCM_URL,
-    REARM_CHANNEL, STATE_CHANNEL, STATUS_CHANNEL, WATCHDOG_TIMEOUT)
+
+_DEFAULT = LcmConfig()
+
+# option (argparse dest) -> field of the scenario's lcm section
+CONTROLLER_OPTIONS = {"lcm_url": "url", "watchdog_timeout": "watchdog_timeout",
+                      "first_state_timeout": "first_state_timeout", "max_lead": "max_lead",
+                      "mpc_time_limit": "mpc_time_limit"}
+ROBOT_SIM_OPTIONS = {"lcm_url": "url", "command_timeout": "command_timeout",
+                     "max_lag": "max_lag"}
+
+
+def lcm_scenario(args, options: dict):
+    """The scenario of ``args`` (with the common overrides) whose ``lcm`` fields are set
+    from the given options; a value outside a field's bounds is a UserError naming the
+    option and the field."""
+    s = scenario_with_overrides(args)
+    for dest, field in options.items():
+        value = getattr(args, dest, None)
+        if value is None:
+            continue
+        setattr(s.lcm, field, value)
+        try:
+            check_bounds(s.lcm, "lcm")
+        except ConfigError as e:
+            raise UserError(f"--{dest.replace('_', '-')}: {e}") from None
+    return s
+
+
+def controller_scenario(args):
+    """The controller's scenario: :func:`lcm_scenario` with the controller's options, and
+    ``mpc.solver.time_limit = lcm.mpc_time_limit`` (this run's copy: in real time a hard
+    tick must not stall the loop; simulations keep the scenario's limit)."""
+    s = lcm_scenario(args, CONTROLLER_OPTIONS)
+    s.mpc.solver.time_limit = s.lcm.mpc_time_limit
+    return s
+
+
+def _duration(args, proc) -> float:
+    s = proc.parts["scenario"]
+    return args.duration if args.duration is not None else \
+        proc.parts["plan"].duration + s.sim.settle_time
 
 
 def cmd_controller(args) -> int:
-    s = scenario_with_overrides(args)
-    if not args.mpc_time_limit >= 0.0:
-        raise UserError(f"--mpc-time-limit: must be >= 0, got {args.mpc_time_limit}")
-    from drake_dcm.mpc.sparse_qp import SparseDcmMpc
-    SparseDcmMpc.TIME_LIMIT = args.mpc_time_limit
-    from drake_dcm.apps.plot_log import METADATA_CHANNEL
-    lcm, bridge = open_lcm(args.lcm_url, inbound=(STATE_CHANNEL, REARM_CHANNEL),
-                           outbound=(COMMAND_CHANNEL, STATUS_CHANNEL, METADATA_CHANNEL))
-    proc = ControllerProcess(s, lcm, bridge=bridge, watchdog_timeout=args.watchdog_timeout,
-                             auto_rearm=args.auto_rearm, realtime_rate=args.realtime_rate,
-                             scenario_ref=args.scenario, log=bool(args.log))
-    plan = proc.parts["plan"]
-    duration = args.duration if args.duration is not None else \
-        plan.duration + proc.parts["scenario"].sim.settle_time
-    print(f"controller: {s.name} on {args.lcm_url}, waiting for {STATE_CHANNEL} ...",
-          flush=True)
+    check_output_path(args.log, "--log")
+    s = controller_scenario(args)
+    check_humanoid_height(s)
+    c = s.lcm
+    lcm, bridge = open_lcm(c.url, inbound=(c.state_channel, c.rearm_channel), outbound=tuple(
+        ch for ch in (c.command_channel, c.status_channel, c.scenario_channel) if ch))
+    proc = ControllerProcess(s, lcm, bridge=bridge, auto_rearm=args.auto_rearm,
+                             realtime_rate=args.realtime_rate, scenario_ref=args.scenario,
+                             log=bool(args.log))
+    duration = _duration(args, proc)
+    print(f"controller: {s.name} on {c.url}, waiting for {c.state_channel} ...", flush=True)
     with _Interrupt() as intr:
         try:
-            proc.wait_first_state(args.first_state_timeout, intr)
+            proc.wait_first_state(interrupt=intr)
         except KeyboardInterrupt:
             print("controller: interrupted before the first robot state", file=sys.stderr)
             return 130
@@ -85,36 +147,33 @@ def cmd_controller(args) -> int:
         done = proc.advance_to(duration, intr)
     proc.print_counters()
     if args.log:
-        from drake_dcm.evaluation.results import save_log
+        from drake_dcm.evaluation.log import save_log
         L = {k: lg.FindLog(proc.root) for k, lg in proc.parts["loggers"].items()}
         save_log(args.log, {f"{k}_{n}": v for k, lg in L.items()
                             for n, v in (("t", lg.sample_times()), ("data", lg.data().T))})
     return 0 if done else 130
 
 
-
 def cmd_robot_sim(args) -> int:
     from drake_dcm.lcm_io.faults import StreamFaults
-    s = scenario_with_overrides(args)
+    check_output_path(args.log, "--log")
+    s = lcm_scenario(args, ROBOT_SIM_OPTIONS)
+    check_humanoid_height(s)
+    c = s.lcm
     if not 0.0 <= args.drop < 1.0:
         raise UserError(f"--drop: expected a fraction in [0, 1), got {args.drop}")
     if args.latency < 0 or args.cut_duration < 0:
         raise UserError("--latency and --cut-duration must be >= 0")
-    lcm, bridge = open_lcm(args.lcm_url, inbound=(COMMAND_CHANNEL,),
-                           outbound=(STATE_CHANNEL,))
+    lcm, bridge = open_lcm(c.url, inbound=(c.command_channel,), outbound=(c.state_channel,))
     faults = StreamFaults(drop=args.drop, latency=args.latency, cut_start=args.cut_start,
                           cut_duration=args.cut_duration, seed=args.seed)
     proc = RobotSimProcess(s, lcm, bridge=bridge, faults=faults,
-                           command_timeout=args.command_timeout,
                            realtime_rate=args.realtime_rate,
-                           log_period=0.002 if args.log else 0.01, log=bool(args.log),
-                           sync=args.sync,
-                           max_lag=args.max_lag + args.latency)
-    plan = proc.parts["plan"]
-    duration = args.duration if args.duration is not None else \
-        plan.duration + proc.parts["scenario"].sim.settle_time
-    print(f"robot-sim: {s.name} on {args.lcm_url}, holding the robot until the first "
-          f"{COMMAND_CHANNEL} ...", flush=True)
+                           log_period=None if args.log else COUNTER_LOG_PERIOD,
+                           log=bool(args.log), sync=args.sync)
+    duration = _duration(args, proc)
+    print(f"robot-sim: {s.name} on {c.url}, holding the robot until the first "
+          f"{c.command_channel} ...", flush=True)
     with _Interrupt() as intr:
         if not proc.hold_until_command(args.wait, intr):
             print("robot-sim: no command received" if not intr.hit else
@@ -125,18 +184,18 @@ def cmd_robot_sim(args) -> int:
         done = proc.advance_to(duration, intr)
     proc.print_counters()
     if args.log:
-        from drake_dcm.evaluation.results import save_log
+        from drake_dcm.evaluation.log import save_log
         save_log(args.log, proc.log())
     if not done:
         return 130
     return 1 if proc.fell_at is not None else 0
 
 
-
 def _common(p):
     p.add_argument("scenario", help="a shipped scenario name or a YAML path")
-    p.add_argument("--lcm-url", default=DEFAULT_LCM_URL,
-                   help=f"LCM URL (default {DEFAULT_LCM_URL}; memq:// is in-process only)")
+    p.add_argument("--lcm-url", help=f"LCM URL (default: the scenario's lcm.url, "
+                                     f"{_DEFAULT.url} unless it sets one; memq:// is "
+                                     "in-process only)")
     p.add_argument("--duration", type=float,
                    help="s of controller / robot time (default: plan + settle time)")
     p.add_argument("--realtime-rate", type=float, default=1.0,
@@ -145,23 +204,29 @@ def _common(p):
     p.add_argument("--push", help="push force FX,FY in N (robot-sim applies it)")
     p.add_argument("--push-start", type=float)
     p.add_argument("--push-duration", type=float)
+    add_set_argument(p)
+
+
+def _field_option(p, dest: str, what: str):
+    """An option overriding the field lcm.<dest> (float seconds)."""
+    p.add_argument(f"--{dest.replace('_', '-')}", type=float,
+                   help=f"s, {what} (default: lcm.{dest} of the scenario, "
+                        f"{getattr(_DEFAULT, dest):g} unless it sets one)")
 
 
 def add_lcm_parsers(sub):
     """Register ``controller``, ``robot-sim`` and ``plot-log`` on the CLI's subparsers."""
     c = sub.add_parser("controller", help="run the walking controller against a robot on LCM")
     _common(c)
-    c.add_argument("--watchdog-timeout", type=float, default=WATCHDOG_TIMEOUT,
-                   help=f"s without a valid robot state before damping (default "
-                        f"{WATCHDOG_TIMEOUT})")
+    _field_option(c, "watchdog_timeout", "no valid robot state for this long trips the "
+                  "watchdog (damping)")
     c.add_argument("--auto-rearm", action="store_true",
                    help="re-arm the watchdog by itself once states flow again (default: "
-                        f"only a message on {REARM_CHANNEL})")
-    c.add_argument("--first-state-timeout", type=float, default=FIRST_STATE_TIMEOUT,
-                   help="s (wall) to wait for the first robot state")
+                        "only a message on lcm.rearm_channel)")
+    _field_option(c, "first_state_timeout", "wall time to wait for the first robot state")
+    _field_option(c, "max_lead", "lead of the controller's clock over the newest robot state")
+    _field_option(c, "mpc_time_limit", "wall-clock limit of one MPC solve (0: none)")
     c.add_argument("--log", help="write the controller-side log (.npz)")
-    c.add_argument("--mpc-time-limit", type=float, default=MPC_TIME_LIMIT,
-                   help=f"s, wall-clock limit of one MPC solve (default {MPC_TIME_LIMIT:g}; 0: none)")
     c.set_defaults(func=cmd_controller)
 
     r = sub.add_parser("robot-sim", help="simulate the humanoid behind the LCM robot driver")
@@ -171,18 +236,14 @@ def add_lcm_parsers(sub):
     r.add_argument("--cut-start", type=float, help="s: start of a state-stream cut")
     r.add_argument("--cut-duration", type=float, default=0.0, help="s: length of the cut")
     r.add_argument("--seed", type=int, default=0, help="random seed of --drop")
-    r.add_argument("--command-timeout", type=float, default=COMMAND_TIMEOUT,
-                   help=f"s without a command before the driver damps (default "
-                        f"{COMMAND_TIMEOUT})")
+    _field_option(r, "command_timeout", "no valid command for this long: the driver damps")
     r.add_argument("--wait", type=float, default=None,
                    help="s (wall) to wait for the first command (default: forever)")
     r.add_argument("--sync", action="store_true",
                    help="do not run ahead of the controller's clock (command utime) by "
                         "more than --max-lag: for machines too slow for real time "
                         "(default off)")
-    r.add_argument("--max-lag", type=float, default=MAX_LAG,
-                   help=f"s, --sync: lead over the controller's clock (default {MAX_LAG}; "
-                        "--latency is added)")
+    _field_option(r, "max_lag", "--sync: lead over the controller's clock (--latency is added)")
     r.add_argument("--log", help="write the robot-side log (.npz, plot_run keys)")
     r.set_defaults(func=cmd_robot_sim)
 
@@ -191,5 +252,6 @@ def add_lcm_parsers(sub):
     return c, r
 
 
-__all__ = ["add_lcm_parsers", "cmd_controller", "cmd_robot_sim", "ControllerProcess",
-           "RobotSimProcess", "open_lcm", "STATUS_CHANNEL"]
+__all__ = ["add_lcm_parsers", "cmd_controller", "cmd_robot_sim", "controller_scenario",
+           "lcm_scenario",
+           "ControllerProcess", "RobotSimProcess", "open_lcm"]

@@ -10,33 +10,36 @@ the adjusted footsteps and the MPC solve times are the controller's (status at
 100 Hz, interpolated onto the robot times): the robot stream carries no measured
 CoP (the foot wrenches are zero in robot-sim). The push force is not on the wire
 (zeros). The scenario comes from ``--scenario`` or, if absent, from the
-``DRAKE_DCM_SCENARIO`` channel the controller publishes (its name or YAML path).
+scenario-name channel the controller publishes (its name or YAML path). The channel
+names are the ``lcm`` section of ``--scenario``, or its defaults.
 """
 from __future__ import annotations
 
-from drake_dcm.errors import UserError
-
 import numpy as np
 
-METADATA_CHANNEL = "DRAKE_DCM_SCENARIO"
+from drake_dcm.config.lcm import LcmConfig
+from drake_dcm.errors import UserError
 
 
-def read_lcm_log(path: str, state_channel="ROBOT_STATE", status_channel="CONTROLLER_STATUS"):
-    """(states, statuses, scenario name or None) from an lcm-logger file."""
+def read_lcm_log(path: str, channels: LcmConfig | None = None):
+    """(states, statuses, scenario name or None) from an lcm-logger file; ``channels``:
+    the ``lcm`` section naming the state, status and scenario channels (default: its
+    defaults)."""
     import lcm
     from drake_dcm.lcmtypes import controller_status_t, robot_state_t
     try:
         log = lcm.EventLog(path, "r")
     except (IOError, OSError, ValueError) as e:
         raise UserError(f"cannot read LCM log {path!r}: {e}")
+    c = channels if channels is not None else LcmConfig()
     states, statuses, scenario = [], [], None
     for ev in log:
         try:
-            if ev.channel == state_channel:
+            if ev.channel == c.state_channel:
                 states.append(robot_state_t.decode(ev.data))
-            elif ev.channel == status_channel:
+            elif ev.channel == c.status_channel:
                 statuses.append(controller_status_t.decode(ev.data))
-            elif ev.channel == METADATA_CHANNEL:
+            elif ev.channel == c.scenario_channel:
                 scenario = ev.data.decode("utf-8", "replace").strip() or scenario
         except Exception:  # noqa: BLE001 - skip what does not decode
             continue
@@ -45,20 +48,18 @@ def read_lcm_log(path: str, state_channel="ROBOT_STATE", status_channel="CONTROL
 
 def log_from_messages(states, statuses, scenario) -> tuple[dict, object]:
     """The plot_run log dict (and the FootstepPlan) from decoded messages."""
-    from pydrake.multibody.plant import MultibodyPlant
     from drake_dcm import robot
     from drake_dcm.config.humanoid import humanoid_scenario
     from drake_dcm.model.gait import FootstepPlan
     from drake_dcm.model.height import HeightPlan
     from drake_dcm.lcm_io.joint_map import JointMap
+    from drake_dcm.stations.hardware_station import controller_plant
     if not states:
-        raise UserError("no ROBOT_STATE messages in the log")
+        raise UserError(f"no {scenario.lcm.state_channel} messages in the log")
     s, _ = humanoid_scenario(scenario)
     plan = FootstepPlan.from_scenario(s)
     height = HeightPlan.from_scenario(s, plan)
-    plant = MultibodyPlant(s.sim.plant_period)
-    robot.add_humanoid(plant)
-    plant.Finalize()
+    plant = controller_plant(s)
     ctx = plant.CreateDefaultContext()
     jm = JointMap(plant)
     feet = robot.foot_frames(plant)
@@ -121,14 +122,18 @@ def log_from_messages(states, statuses, scenario) -> tuple[dict, object]:
 
 
 def cmd_plot_log(args) -> int:
+    from drake_dcm.apps.common import check_output_path, check_plot_path
+    check_plot_path(args.plot, "--plot")
+    check_output_path(args.npz, "--npz")
     from drake_dcm.evaluation.plots import plot_run
     from drake_dcm.config.load import load_scenario
-    states, statuses, meta = read_lcm_log(args.logfile)
-    name = args.scenario or meta
-    if not name:
-        raise UserError("the log names no scenario (no DRAKE_DCM_SCENARIO message): "
-                        "pass --scenario")
-    s = load_scenario(name)
+    given = load_scenario(args.scenario) if args.scenario else None
+    channels = given.lcm if given is not None else LcmConfig()
+    states, statuses, meta = read_lcm_log(args.logfile, channels)
+    if given is None and not meta:
+        raise UserError(f"the log names no scenario (no {channels.scenario_channel} "
+                        "message): pass --scenario")
+    s = given if given is not None else load_scenario(meta)
     log, plan = log_from_messages(states, statuses, s)
     trips = int(np.sum(np.diff(np.concatenate([[0], log["watchdog_state"]])) > 0.5))
     print(f"plot-log: {args.logfile}: {len(states)} robot states over {log['t'][-1]:.3f} s, "
@@ -138,7 +143,7 @@ def cmd_plot_log(args) -> int:
         plot_run(log, plan, args.plot, title=args.title or f"{s.name} [LCM log] "
                  f"{args.logfile}")
     if args.npz:
-        from drake_dcm.evaluation.results import save_log
+        from drake_dcm.evaluation.log import save_log
         save_log(args.npz, log)
     return 0
 
@@ -148,7 +153,7 @@ def add_parser(sub):
     p.add_argument("logfile", help="lcm-logger output (.lcmlog)")
     p.add_argument("--plot", help="write the plots (.png)")
     p.add_argument("--scenario", help="the scenario of the run (default: from the log's "
-                                      f"{METADATA_CHANNEL} channel)")
+                                      f"{LcmConfig().scenario_channel} channel)")
     p.add_argument("--title", help="plot title")
     p.add_argument("--npz", help="also write the rebuilt log (.npz)")
     p.set_defaults(func=cmd_plot_log)

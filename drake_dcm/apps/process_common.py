@@ -1,4 +1,8 @@
-"""Shared by the controller and robot-sim processes: timing constants, counters, Ctrl-C."""
+"""Shared by the controller and robot-sim processes: loop granularities, counters, Ctrl-C.
+
+The tunables of both processes (timeouts, pacing leads, periods) are fields of the
+scenario's ``lcm`` section (:class:`drake_dcm.config.lcm.LcmConfig`).
+"""
 from __future__ import annotations
 
 import signal
@@ -6,20 +10,12 @@ import time
 
 import numpy as np
 
-FIRST_STATE_TIMEOUT = 30.0     # s wall, controller: wait this long for the first state
-HOLD_RESEND_PERIOD = 0.005     # s wall, robot-sim: initial state re-sent while waiting
-CHUNK = 0.01                   # s sim, the loop's AdvanceTo step (re-arm checks, Ctrl-C)
-PACE_STEP = 0.001              # s sim, controller step when pacing to the robot's clock
-START_GRACE = 2.0              # s wall, controller: wait for the robot's clock to start
-MAX_LEAD = 0.002               # s, the controller's clock may lead the newest robot state
-MAX_LAG = 0.005                # s, robot-sim --sync: max lead over the controller's clock
-SYNC_TIMEOUT = 1.0             # s wall, robot-sim --sync: stop waiting for a silent controller
-FALL_CHECK_PERIOD = 0.005      # s sim, robot-sim: how often the fall test runs
-# s wall, controller: OSQP time limit of an MPC tick. A 10 ms period also holds five WBC
-# solves, and a longer MPC tick delays the next command: measured on paper_fig2 at real
-# time, 3 ms let the robot fall 1.4 s after the push in 3 of 3 runs; with 1.5 ms it
-# recovered in 4 of 6 (README, LCM section).
-MPC_TIME_LIMIT = 0.0015
+# Loop granularities, not tunables: how often the loops look at the bus, the watchdog,
+# Ctrl-C and the robot's pose.
+CHUNK = 0.01                # s sim, between re-arm / trip / Ctrl-C checks
+PACE_STEP = 0.001           # s sim, AdvanceTo step of a loop that paces to the other clock
+FALL_CHECK_PERIOD = 0.005   # s sim, robot-sim's fall test (its pose queries cost CPU)
+COUNTER_LOG_PERIOD = 0.01   # s sim, robot-sim's driver loggers without --log (only summed)
 
 
 def _pct(values, q):
@@ -40,7 +36,7 @@ def _cpu_per_sim_s(proc) -> float:
     simulated second: what a real-time run needs of one core (wall time is noisy on
     shared cores)."""
     t = proc.root.get_time()
-    if not hasattr(proc, "cpu_start") or t <= 0:
+    if getattr(proc, "cpu_start", None) is None or t <= 0:
         return float("nan")
     return (time.process_time() - proc.cpu_start) / t
 

@@ -1,36 +1,54 @@
-"""RobotSimProcess: the simulated humanoid behind the LCM robot driver, and its loop."""
+"""RobotSimProcess: the simulated humanoid behind the LCM robot driver, and its loop
+(hold until the first command, fall monitor, ``--sync`` pacing, counters). Its
+timeouts, periods and channels are the scenario's ``lcm`` section."""
 from __future__ import annotations
 
+import collections
 import sys
 import time
 
 import numpy as np
 
-from drake_dcm.apps.process_common import (FALL_CHECK_PERIOD, HOLD_RESEND_PERIOD, MAX_LAG, PACE_STEP,
-                                           SYNC_TIMEOUT, _cpu_per_sim_s, _ms)
+from drake_dcm import robot
+from drake_dcm.apps.process_common import FALL_CHECK_PERIOD, PACE_STEP, _cpu_per_sim_s, _ms
 from drake_dcm.lcm_io.bridge import pump
+from drake_dcm.lcm_io.joint_map import state_bytes
+from drake_dcm.lcm_io.raw import RawLcmMessage
 from drake_dcm.lcm_io.wire import COMMAND, WireError
-from drake_dcm.stations.hardware_station import (COMMAND_CHANNEL, COMMAND_TIMEOUT, STATE_CHANNEL)
+
+SEND_TIMES_KEPT = 20000     # states whose send time is kept for the latency measurement
+
+
+def set_standing_start(parts, root_context):
+    """The standing start of run_humanoid: nominal stance at the scenario's CoM height.
+    Returns the plant's context."""
+    plant = parts["plant"]
+    pctx = plant.GetMyMutableContextFromRoot(root_context)
+    robot.standing_posture(plant, pctx, com_height=parts["scenario"].height.com_height)
+    return pctx
 
 
 class RobotSimProcess:
     """The simulated robot behind LCM (build_robot_sim + hold-until-first-command,
-    fall monitor, counters). ``log`` False (``robot-sim`` without ``--log``): no probe
-    and no plant-side loggers, so no :meth:`log`."""
+    fall monitor, counters). ``scenario.lcm`` gives the channels, the command timeout,
+    ``hold_resend_period``, ``max_lag`` (plus the faults' latency) and
+    ``sync_timeout``. ``log`` False (``robot-sim`` without ``--log``): no probe and
+    no plant-side loggers, so no :meth:`log`. Bus taps and the states' wall-clock send
+    times are process bookkeeping, not state of the diagram."""
 
-    def __init__(self, scenario, lcm, faults=None, command_timeout=COMMAND_TIMEOUT,
-                 realtime_rate=None, log_period=None, bridge=None,
-                 sync=False, max_lag=MAX_LAG, log=True):
+    def __init__(self, scenario, lcm, faults=None, realtime_rate=None, log_period=None,
+                 bridge=None, sync=False, log=True):
         from pydrake.systems.analysis import Simulator
         from pydrake.systems.framework import EventStatus
-        from drake_dcm.stations.hardware_station import build_robot_sim, set_standing_start
+        from drake_dcm.stations.hardware_station import build_robot_sim
         from drake_dcm.simulation.humanoid import _fallen
-        from drake_dcm import robot
         self.lcm, self.bridge = lcm, bridge
-        self.diagram, self.parts = build_robot_sim(scenario, lcm,
-                                                   command_timeout=command_timeout,
-                                                   faults=faults, log_period=log_period,
-                                                   log=log)
+        self.send_wall = {}             # state utime -> wall time it was sent
+        self._send_order = collections.deque()
+        self.diagram, self.parts = build_robot_sim(scenario, lcm, faults=faults,
+                                                   on_send=self._on_send,
+                                                   log_period=log_period, log=log)
+        self.config = c = self.parts["scenario"].lcm
         self.sim = Simulator(self.diagram)
         self.root = self.sim.get_mutable_context()
         self.pctx = set_standing_start(self.parts, self.root)
@@ -42,8 +60,7 @@ class RobotSimProcess:
         check = dict(next=0.0)
 
         def monitor(root):
-            # every FALL_CHECK_PERIOD, not every plant step: at 1 kHz the pose queries
-            # cost about 0.1 s of CPU per simulated second
+            # every FALL_CHECK_PERIOD, not every plant step: the pose queries cost CPU
             t = root.get_time()
             if t < check["next"]:
                 return EventStatus.Succeeded()
@@ -59,15 +76,24 @@ class RobotSimProcess:
         self.commands_seen = 0
         self._first_command = False
         self.sync = sync
-        self.max_lag = float(max_lag)
+        # the added latency delays every answer by as much
+        self.max_lag = c.max_lag + (faults.latency if faults is not None else 0.0)
         self.realtime_rate = realtime_rate or 0.0
-        self.command_timeout = command_timeout
         self.answered_time = 0.0     # newest state time a command answered [s]
         self.answered_wall = None
         self.synced_wall = 0.0
         self.latency_wall = []
-        self.lcm.Subscribe(COMMAND_CHANNEL, self._on_command)
+        self.hold_sent = 0
+        self._x0 = plant.GetPositionsAndVelocities(self.pctx)
+        self.wall_start = self.cpu_start = None
+        self.lcm.Subscribe(c.command_channel, self._on_command)
         self.publisher = self.parts["state_publisher"]
+
+    def _on_send(self, utime):
+        self.send_wall[utime] = time.monotonic()
+        self._send_order.append(utime)
+        if len(self._send_order) > SEND_TIMES_KEPT:
+            self.send_wall.pop(self._send_order.popleft(), None)
 
     def _on_command(self, data):
         self.commands_seen += 1
@@ -80,26 +106,28 @@ class RobotSimProcess:
         if su > self.answered_time:
             self.answered_time = su
             self.answered_wall = time.monotonic()
-        t_tx = self.publisher.send_wall.get(state_utime)
+        t_tx = self.send_wall.get(state_utime)
         if t_tx is not None:
             self.latency_wall.append(time.monotonic() - t_tx)
 
-    def hold_step(self, wait_s: float = HOLD_RESEND_PERIOD) -> bool:
+    def hold_step(self, wait_s: float | None = None) -> bool:
         """One step of the hold: send the initial state (t = 0, next seq), handle the
-        bus for up to ``wait_s``; True once a command was received."""
-        from drake_dcm.lcm_io.joint_map import JointMap, state_bytes
-        if not hasattr(self, "_jm"):
-            self._jm = JointMap(self.parts["plant"])
-            self._x0 = self.parts["plant"].GetPositionsAndVelocities(self.pctx)
-            self.hold_sent = 0
+        bus for up to ``wait_s`` (default ``lcm.hold_resend_period``); True once a
+        command was received."""
+        wait_s = self.config.hold_resend_period if wait_s is None else wait_s
         if not self._first_command:
             self.hold_sent += 1
-            self.lcm.Publish(STATE_CHANNEL, state_bytes(self._jm, self._x0, 0, self.hold_sent))
+            self.lcm.Publish(self.config.state_channel, state_bytes(
+                self._encoder().jmap, self._x0, 0, self.hold_sent))
             pump(self.lcm, self.bridge, int(round(1e3 * wait_s)))
         return self._first_command
 
+    def _encoder(self):
+        return self.parts["state_encoder"]
+
     def hold_until_command(self, timeout=None, interrupt=None):
-        """Re-send the initial state every 5 ms (wall) until the first command."""
+        """Re-send the initial state every ``lcm.hold_resend_period`` (wall) until the
+        first command."""
         t0 = time.monotonic()
         while not self.hold_step():
             if interrupt is not None and interrupt.hit:
@@ -109,15 +137,14 @@ class RobotSimProcess:
         return True
 
     def start(self):
-        """Start the clock (after the hold): the state stream continues the hold's seq."""
-        from drake_dcm.lcm_io.raw import RawLcmMessage
-        from drake_dcm.lcm_io.joint_map import state_bytes
-        if getattr(self, "hold_sent", 0):
-            enc = self.parts["driver"]["systems"]["state_encoder"]
+        """Start the clock (after the hold): the state stream continues the hold's seq
+        (the encoder's state is the last held message, so its first update sends the
+        next seq)."""
+        if self.hold_sent:
+            enc = self._encoder()
             ectx = enc.GetMyMutableContextFromRoot(self.root)
-            seq = self.hold_sent + 1
-            ectx.get_mutable_abstract_state(0).set_value(
-                RawLcmMessage(seq, state_bytes(self._jm, self._x0, 0, seq)))
+            ectx.get_mutable_abstract_state(0).set_value(RawLcmMessage(
+                self.hold_sent, state_bytes(enc.jmap, self._x0, 0, self.hold_sent)))
         self.sim.Initialize()
         self.wall_start = time.monotonic()
         self.cpu_start = time.process_time()
@@ -136,9 +163,9 @@ class RobotSimProcess:
     def _sync(self):
         """``--sync``: do not run more than ``max_lag`` ahead of the controller's clock
         (the newest command's utime), while it advances (wait at most
-        :data:`SYNC_TIMEOUT` s wall after its last advance: a dead controller does not
+        ``lcm.sync_timeout`` s wall after its last advance: a dead controller does not
         stop the robot, the driver's timeout then damps it)."""
-        limit = SYNC_TIMEOUT
+        limit = self.config.sync_timeout
         t0 = time.monotonic()
         while self.root.get_time() - self.answered_time > self.max_lag:
             if self.answered_wall is None or time.monotonic() - self.answered_wall > limit:
@@ -147,7 +174,7 @@ class RobotSimProcess:
         self.synced_wall += time.monotonic() - t0
 
     def log(self) -> dict:
-        from drake_dcm.stations.hardware_station import robot_sim_log
+        from drake_dcm.evaluation.robot_sim_log import robot_sim_log
         return robot_sim_log(self.parts, self.root, self.fell_at)
 
     def counters(self) -> dict:
@@ -157,8 +184,8 @@ class RobotSimProcess:
         to = lg["command_timed_out"].FindLog(self.root)
         lat = lg["command_latency"].FindLog(self.root).data()[0]
         dt = np.diff(to.sample_times()).mean() if to.num_samples() > 1 else 0.0
-        wall = time.monotonic() - getattr(self, "wall_start", time.monotonic())
-        return dict(t=self.root.get_time(), published=self.publisher.counters(),
+        wall = time.monotonic() - self.wall_start if self.wall_start is not None else 0.0
+        return dict(t=self.root.get_time(), published=self.publisher.counters(self.root),
                     commands_seen=self.commands_seen, commands_accepted=int(mem.accepted),
                     rejected=cdec.rejection_counts(self.root),
                     command_timeout_s=float(to.data()[0].sum() * dt),

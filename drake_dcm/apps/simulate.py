@@ -1,17 +1,21 @@
 """`drake-dcm simulate`: one closed-loop run of a scenario, on the reduced model or the humanoid."""
 from __future__ import annotations
 
-from drake_dcm.apps.common import add_scenario_arguments, scenario_with_overrides
+from drake_dcm.apps.common import (add_scenario_arguments, check_humanoid_height,
+                                   check_output_paths, scenario_with_overrides)
 from drake_dcm.config.humanoid import humanoid_scenario
 from drake_dcm.config.scenario import Scenario
 from drake_dcm.evaluation.humanoid_metrics import humanoid_summary
-from drake_dcm.evaluation.results import dumps, human_summary, make_log, save_log, summarize
+from drake_dcm.evaluation.log import make_log, save_log
+from drake_dcm.evaluation.metrics import dumps, human_summary, summarize
 from drake_dcm.model.gait import FootstepPlan
 
 
 def cmd_simulate(args):
+    check_output_paths(args, "--log", "--plot", "--html")
     s = scenario_with_overrides(args)
     if args.model == "humanoid":
+        check_humanoid_height(s)
         return run_humanoid_cli(s, args)
     from drake_dcm.simulation.lipm import run_lipm
     run = run_lipm(s)

@@ -24,6 +24,7 @@ import json
 import math
 import multiprocessing as mp
 import os
+import sys
 import threading
 import time
 from pathlib import Path
@@ -32,7 +33,7 @@ import numpy as np
 
 from drake_dcm.model import capturability as cap
 from drake_dcm.config.scenario import MODES
-from drake_dcm.config.load import load_scenario, validate
+from drake_dcm.config.load import validate
 
 DIRECTIONS = {"fwd": (1.0, 0.0), "back": (-1.0, 0.0), "left": (0.0, 1.0), "right": (0.0, -1.0)}
 
@@ -393,18 +394,26 @@ def _list(text, allowed, name):
 
 
 def cmd_sweep(args) -> int:
-    s = load_scenario(args.scenario)
+    from drake_dcm.apps.common import check_output_path, check_plot_path, scenario_with_overrides
+    check_output_path(args.out or args.resume, "--out" if args.out else "--resume")
+    check_plot_path(args.plot, "--plot")
+    s = scenario_with_overrides(args)
     modes = _list(args.modes, MODES, "--modes")
     directions = _list(args.directions, tuple(DIRECTIONS), "--directions")
     if not args.tol > 0 or not math.isfinite(args.tol):
         raise UserError(f"--tol: must be > 0, got {args.tol}")
-    if not args.max_force > args.tol:
+    if not args.max_force > args.tol or not math.isfinite(args.max_force):
         raise UserError(f"--max-force: must exceed --tol, got {args.max_force}")
     try:
         starts = ([float(v) for v in args.push_starts.split(",")] if args.push_starts
                   else [s.push.start])
     except ValueError:
         raise UserError(f"--push-starts: expected numbers, got {args.push_starts!r}")
+    for st in starts:       # a push start the scenario refuses is refused before any run
+        case_scenario(s, Case(modes[0], directions[0], st, 0.0))
+    if args.model == "humanoid":
+        from drake_dcm.apps.common import check_humanoid_height
+        check_humanoid_height(s)
     if args.push_duration is not None:
         s.push.duration = args.push_duration
     done = load_resume(args.resume, s, args.model) if args.resume else {}
@@ -416,7 +425,8 @@ def cmd_sweep(args) -> int:
         runner = LocalRunner(args.workers or os.cpu_count() or 1)
     out = args.out or args.resume
     sweep = Sweep(s, args.model, modes, directions, starts, args.tol, args.max_force, out, runner,
-                  done=done, progress=not args.json, early_stop=not args.no_early_stop)
+                  done=done, progress=not args.json and sys.stderr.isatty(),
+                  early_stop=not args.no_early_stop)
     t0 = time.perf_counter()
     try:
         table = sweep.search()
@@ -454,4 +464,6 @@ def add_parser(sub):
                    help="run every LIPM case to the end (default: stop once captured in the "
                         "final stance, same verdict)")
     p.add_argument("--json", action="store_true")
+    from drake_dcm.apps.common import add_set_argument
+    add_set_argument(p)
     p.set_defaults(func=cmd_sweep)

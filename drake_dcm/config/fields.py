@@ -4,24 +4,26 @@ Every tunable is a dataclass field declared with :func:`param`: its default, a o
 description, its unit and its bounds live in one place. :func:`check_bounds` walks a
 loaded configuration and raises :class:`~drake_dcm.errors.ConfigError` naming the first
 field outside its bounds (``mpc.horizon_samples: must be <= 1000, got 100000``);
-:func:`describe` lists the fields for the manual (``drake-dcm fields``).
+:func:`describe` lists the fields with their values (``drake-dcm config``).
 """
 from __future__ import annotations
 
 import dataclasses as dc
+import json
 import math
-import typing
 
 from drake_dcm.errors import ConfigError
 
 
 def param(default=dc.MISSING, doc: str = "", *, unit: str = "", gt=None, ge=None, lt=None,
-          le=None, choices=None, length=None, factory=None):
+          le=None, choices=None, length=None, max_length=None, factory=None):
     """A dataclass field with its description and bounds (see the module docstring).
 
     ``gt``/``ge``/``lt``/``le`` bound a number (or every number of a list), ``choices``
-    a text, ``length`` a list's size. ``factory`` makes a mutable default."""
-    meta = dict(doc=doc, unit=unit, gt=gt, ge=ge, lt=lt, le=le, choices=choices, length=length)
+    a text, ``length`` a list's size, ``max_length`` its largest size. ``factory``
+    makes a mutable default."""
+    meta = dict(doc=doc, unit=unit, gt=gt, ge=ge, lt=lt, le=le, choices=choices, length=length,
+                max_length=max_length)
     if factory is not None:
         return dc.field(default_factory=factory, metadata=meta)
     if isinstance(default, (list, dict)) or dc.is_dataclass(default):
@@ -59,6 +61,9 @@ def check_bounds(obj, path: str = "") -> None:
             n = m.get("length")
             if n is not None and len(v) != n:
                 raise ConfigError(f"{where}: expected {n} values, got {len(v)}")
+            n = m.get("max_length")
+            if n is not None and len(v) > n:
+                raise ConfigError(f"{where}: at most {n} values, got {len(v)}")
             for i, item in enumerate(v):
                 if dc.is_dataclass(item):
                     check_bounds(item, f"{where}[{i}]")
@@ -71,20 +76,37 @@ def check_bounds(obj, path: str = "") -> None:
         _check_number(where, v, m)
 
 
-def describe(schema, path: str = "") -> list[tuple[str, str, str, str]]:
-    """(field path, default, unit, description) of every field of ``schema``, depth first."""
+def _text(v) -> str:
+    """A field's value as it is written in a scenario file (YAML flow style)."""
+    if dc.is_dataclass(v):
+        return "{" + ", ".join(f"{f.name}: {_text(getattr(v, f.name))}" for f in dc.fields(v)) + "}"
+    if isinstance(v, list):
+        return "[" + ", ".join(_text(x) for x in v) + "]"
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, str):      # quoted (JSON is YAML) unless it reads back as itself
+        from pydrake.common.yaml import yaml_load_data
+        try:
+            plain = yaml_load_data(f"v: {v}")["v"] == v and "\n" not in v
+        except Exception:   # (the YAML parser's own error types)
+            plain = False
+        return v if plain else json.dumps(v)
+    return repr(v)          # (floats: the shortest text that reads back the same number)
+
+
+def describe(obj, path: str = "") -> list[tuple[str, str, str, str]]:
+    """(field path, value, unit, description) of every field of ``obj``, depth first:
+    a configuration, or a class for its defaults (those of ``obj()``: a section's
+    default can differ from its class's, e.g. ``humanoid.wbc``). Values are written as
+    in a scenario file."""
+    if isinstance(obj, type):
+        obj = obj()
     out = []
-    hints = typing.get_type_hints(schema)
-    for f in dc.fields(schema):
+    for f in dc.fields(obj):
         where = f"{path}.{f.name}" if path else f.name
-        t = hints[f.name]
-        if dc.is_dataclass(t):
-            out += describe(t, where)
+        v = getattr(obj, f.name)
+        if dc.is_dataclass(v):
+            out += describe(v, where)
             continue
-        default = f.default if f.default is not dc.MISSING else (
-            f.default_factory() if f.default_factory is not dc.MISSING else "")
-        if isinstance(default, list) and default and dc.is_dataclass(default[0]):
-            default = [list(dc.astuple(d)) for d in default]
-        out.append((where, _fmt(default) if not isinstance(default, str) else default,
-                    f.metadata.get("unit", ""), f.metadata.get("doc", "")))
+        out.append((where, _text(v), f.metadata.get("unit", ""), f.metadata.get("doc", "")))
     return out

@@ -23,6 +23,19 @@ class Swing:
 
 
 @dc.dataclass
+class Sensing:
+    """What counts as a foot in contact, for the controller and for the log."""
+    contact_height: float = param(0.005, "the estimator's kinematic contact: a foot whose "
+                                  "lowest sole corner is below this height above the ground",
+                                  unit="m", gt=0.0, le=0.1)
+    log_contact_force: float = param(5.0, "the log's measured contact: a foot carrying more "
+                                     "normal force than this", unit="N", ge=0.0)
+    log_cop_force: float = param(1.0, "the log's measured CoP and CMP need this much total "
+                                 "normal force (else they are the CoM's ground point)",
+                                 unit="N", gt=0.0)
+
+
+@dc.dataclass
 class HumanoidVerdict:
     """When a humanoid run counts as fallen, and as recovered."""
     fall_pelvis_height: float = param(0.45, "a fall: the pelvis below this height", unit="m",
@@ -58,6 +71,7 @@ class Humanoid:
                                        "gait.contact_size")
     log_period: float = param(0.002, "period of the plant-side loggers", unit="s", gt=0.0, le=1.0)
     swing: Swing = param(doc="", factory=Swing)
+    sensing: Sensing = param(doc="", factory=Sensing)
     wbc: WbcParams = param(doc="the whole-body QP (defaults: the tuned walking set)",
                            factory=walking_wbc_params)
     verdict: HumanoidVerdict = param(doc="", factory=HumanoidVerdict)

@@ -1,18 +1,20 @@
-"""The LCM link between the controller and a robot: URL, channels, rates and timeouts.
+"""The LCM link between the controller and a robot: URL, channels, rates, timeouts and the
+pacing of the two processes.
 
-``lcm:`` in a scenario; the ``controller`` and ``robot-sim`` options override it.
+``lcm:`` in a scenario. Every LCM builder (:mod:`drake_dcm.stations.lcm_interface`,
+:mod:`drake_dcm.stations.hardware_station`) and both processes (``drake-dcm controller``,
+``drake-dcm robot-sim``) read this section; their command-line options override its
+fields (``--watchdog-timeout`` sets ``lcm.watchdog_timeout``, ...).
 """
 
 import dataclasses as dc
 
 from drake_dcm.config.fields import param
 
-DEFAULT_LCM_URL = "udpm://239.255.76.67:7667?ttl=0"
-
-
 @dc.dataclass
 class LcmConfig:
-    url: str = param(DEFAULT_LCM_URL, "LCM URL (ttl=0 stays on this host; memq:// in-process)")
+    url: str = param("udpm://239.255.76.67:7667?ttl=0", "LCM URL (ttl=0 stays on this host; "
+                     "memq:// in-process)")
     state_channel: str = param("ROBOT_STATE", "robot_state_t, robot -> controller")
     command_channel: str = param("ROBOT_COMMAND", "robot_command_t, controller -> robot")
     status_channel: str = param("CONTROLLER_STATUS", "controller_status_t, controller -> monitor")
@@ -22,19 +24,30 @@ class LcmConfig:
                                     "DAMPING (latched until re-armed)", unit="s", gt=0.0, le=10.0)
     command_timeout: float = param(0.05, "robot driver: no fresh command for this long -> damping",
                                    unit="s", gt=0.0, le=10.0)
+    quaternion_tolerance: float = param(0.05, "a robot state whose base quaternion norm is "
+                                        "further than this from 1 is malformed", gt=0.0, le=1.0)
     state_period: float = param(0.001, "robot-sim: ROBOT_STATE period", unit="s", gt=0.0, le=1.0)
     status_period: float = param(0.01, "controller: CONTROLLER_STATUS period", unit="s", gt=0.0,
                                  le=10.0)
-    # a 10 ms MPC period also holds five WBC solves: a longer MPC tick delays the next
-    # command (3 ms let the robot fall in real time, docs/RESULTS.md)
-    mpc_time_limit: float = param(0.0015, "controller: wall-clock limit of an MPC solve (0: none)",
-                                  unit="s", ge=0.0, le=10.0)
+    scenario_period: float = param(1.0, "controller: period of the scenario-name message "
+                                   "(controller time)", unit="s", gt=0.0)
+    # a 10 ms MPC period also holds five WBC solves, and a longer MPC tick delays the next
+    # command: the real-time controller bounds each solve
+    mpc_time_limit: float = param(0.0015, "controller: wall-clock limit of an MPC solve, set as "
+                                  "its mpc.solver.time_limit (0: none)", unit="s", ge=0.0,
+                                  le=10.0)
     first_state_timeout: float = param(30.0, "controller: wait this long (wall) for the first "
                                        "state", unit="s", gt=0.0)
     max_lead: float = param(0.002, "controller: its clock may lead the newest robot state by "
                             "this", unit="s", gt=0.0)
-    max_lag: float = param(0.005, "robot-sim --sync: its clock may lead the controller's by this",
-                           unit="s", gt=0.0)
+    start_grace: float = param(2.0, "controller: wait this long (wall) for the robot's clock to "
+                               "start after the first state", unit="s", gt=0.0)
+    hold_resend_period: float = param(0.005, "robot-sim: the initial state is re-sent this often "
+                                      "(wall) until the first command", unit="s", gt=0.0, le=1.0)
+    max_lag: float = param(0.005, "robot-sim --sync: its clock may lead the controller's by this "
+                           "(the state stream's added latency is added)", unit="s", gt=0.0)
+    sync_timeout: float = param(1.0, "robot-sim --sync: stop waiting for a controller whose clock "
+                                "has not advanced for this long (wall)", unit="s", gt=0.0)
     damping_leg: float = param(20.0, "DAMPING mode's gain on the leg joints", unit="N.m.s/rad",
                                ge=0.0)
     damping_upper: float = param(5.0, "DAMPING mode's gain on the other joints",

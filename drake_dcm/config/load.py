@@ -18,7 +18,7 @@ from pathlib import Path
 from pydrake.common.yaml import yaml_dump, yaml_load_data, yaml_load_typed
 
 from drake_dcm.config.fields import check_bounds
-from drake_dcm.config.scenario import MAX_FOOTSTEPS, Scenario
+from drake_dcm.config.scenario import Scenario
 from drake_dcm.errors import ConfigError
 
 
@@ -83,8 +83,6 @@ def validate(s: Scenario) -> Scenario:
     """The declared bounds of every field and the rules between fields. Returns ``s``."""
     check_bounds(s)
     g = s.gait
-    if len(g.footsteps) > MAX_FOOTSTEPS:
-        raise ConfigError(f"gait.footsteps: at most {MAX_FOOTSTEPS} steps, got {len(g.footsteps)}")
     feet = {"left": g.left_foot, "right": g.right_foot}
     if g.left_foot[1] <= g.right_foot[1]:
         raise ConfigError("gait.left_foot: the left foot must be left of the right foot (legs cross)")
@@ -151,8 +149,9 @@ def load_scenario(name_or_path: str) -> Scenario:
     path = scenario_path(name_or_path)
     try:
         text = path.read_text(encoding="utf-8")
-    except UnicodeDecodeError:
-        raise ConfigError(f"scenario {path}: not a YAML text file (not UTF-8)") from None
+    except UnicodeDecodeError as e:
+        raise ConfigError(f"scenario {path}: not UTF-8 text (byte {e.start}); a scenario is a "
+                          f"YAML text file") from None
     except OSError as e:
         raise ConfigError(f"scenario {path}: cannot read ({e.strerror or type(e).__name__})") from None
     try:
@@ -167,10 +166,24 @@ def load_scenario(name_or_path: str) -> Scenario:
     return validate(s)
 
 
+def _typed(t, value):
+    """A value checked by :func:`_check_value` as the type ``t`` (dataclasses built)."""
+    if dc.is_dataclass(t):
+        hints = typing.get_type_hints(t)
+        return t(**{k: _typed(hints[k], v) for k, v in value.items()})
+    if typing.get_origin(t) is list:
+        (item,) = typing.get_args(t)
+        return [_typed(item, v) for v in value]
+    return value
+
+
 def with_settings(s: Scenario, settings) -> Scenario:
-    """``s`` with ``settings`` applied, each ``path=value`` (``mpc.weights.hdot=1e-4``,
-    ``humanoid.wbc.w_hdot=3``, ``gait.contact_size=[0.1,0.08]``; the value is YAML), and
-    validated. ConfigError naming the setting otherwise."""
+    """``s`` with ``settings`` applied in order, each ``path=value``
+    (``mpc.weights.hdot=1e-4``, ``humanoid.wbc.w_hdot=3``, ``gait.contact_size=[0.1,0.08]``,
+    ``gait.footsteps=[{side: left, position: [0.3, 0.1]}]``; the value is YAML, a text
+    field takes it as written), and validated. ``s`` itself is changed. ConfigError
+    naming the setting otherwise (unknown field, a section, a value of the wrong type
+    or outside its bounds)."""
     for item in settings:
         path, sep, text = str(item).partition("=")
         path = path.strip()
@@ -178,18 +191,25 @@ def with_settings(s: Scenario, settings) -> Scenario:
             raise ConfigError(f"--set: expected PATH=VALUE, got {item!r}")
         *parents, leaf = path.split(".")
         obj = s
-        for i, name in enumerate(parents):
-            if not dc.is_dataclass(obj) or name not in {f.name for f in dc.fields(obj)}:
-                raise ConfigError(f"{'.'.join(parents[:i + 1])}: unknown field")
-            obj = getattr(obj, name)
-        if not dc.is_dataclass(obj) or leaf not in {f.name for f in dc.fields(obj)}:
-            raise ConfigError(f"{path}: unknown field")
+        for i, name in enumerate([*parents, leaf]):
+            where = ".".join([*parents, leaf][:i + 1])
+            if not dc.is_dataclass(obj):
+                raise ConfigError(f"{where}: unknown field ({where.rpartition('.')[0]} is "
+                                  f"not a section)")
+            known = [f.name for f in dc.fields(obj)]
+            if name not in known:
+                raise ConfigError(f"{where}: unknown field (known: {', '.join(known)})")
+            if i < len(parents):
+                obj = getattr(obj, name)
         try:
             raw = yaml_load_data(f"v: {text}")["v"]
         except Exception:
             raise ConfigError(f"{path}: cannot read the value {text!r}") from None
-        value = _check_value(typing.get_type_hints(type(obj))[leaf], raw, path)
-        if dc.is_dataclass(getattr(obj, leaf)) or isinstance(value, dict):
-            raise ConfigError(f"{path}: a section; set its fields one by one")
-        setattr(obj, leaf, value)
+        t = typing.get_type_hints(type(obj))[leaf]
+        if dc.is_dataclass(t):
+            raise ConfigError(f"{path}: a section; set its fields one by one "
+                              f"({path}.{dc.fields(t)[0].name}=...)")
+        if t is str and not isinstance(raw, str) and not isinstance(raw, (dict, list)):
+            raw = text.strip()
+        setattr(obj, leaf, _typed(t, _check_value(t, raw, path)))
     return validate(s)

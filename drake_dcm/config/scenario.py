@@ -51,7 +51,8 @@ class Gait:
                                    factory=lambda: [0.0, 0.1])
     right_foot: list[float] = param(doc="initial right foot centre [x, y]", unit="m", length=2,
                                     factory=lambda: [0.0, -0.1])
-    footsteps: list[Footstep] = param(doc="the steps, in order", factory=list)
+    footsteps: list[Footstep] = param(doc="the steps, in order", max_length=MAX_FOOTSTEPS,
+                                      factory=list)
     contact_size: list[float] = param(doc="usable contact surface [length, width] under each "
                                       "foot (a rock); 0: the whole sole", unit="m", length=2,
                                       ge=0.0, factory=lambda: [0.0, 0.0])
@@ -64,7 +65,7 @@ class Height:
                               le=10.0)
     change: float = param(0.0, "total height change (negative: lowering)", unit="m")
     change_steps: list[int] = param(doc="[first, last] step (1-based) of the change", length=2,
-                                    ge=1, factory=lambda: [1, 1])
+                                    ge=1, le=MAX_FOOTSTEPS, factory=lambda: [1, 1])
     ground: float = param(0.0, "ground height", unit="m")
 
 
@@ -111,13 +112,13 @@ def _schedule():
 @dc.dataclass
 class Solver:
     """How each tick's QP is solved: the active-set method from the previous solution,
-    OSQP's ADMM where it cannot certify a solution (see :mod:`drake_dcm.mpc.sparse_qp`)."""
+    OSQP's ADMM where it cannot certify a solution (see :mod:`drake_dcm.mpc.qp_solver`)."""
     eps: float = param(1e-5, "OSQP eps_abs = eps_rel", gt=0.0, le=1.0)
     max_iter: int = param(150, "ADMM iteration cap of a tick", ge=1, le=100000)
     streak_iter: int = param(50, "ADMM iteration cap on the ticks after a failed one", ge=1,
                              le=100000)
     schedule: list[AdmmPhase] = param(doc="ADMM phases [iterations, check every, alpha]",
-                                      factory=_schedule)
+                                      max_length=20, factory=_schedule)
     time_limit: float = param(0.0, "wall-clock limit of a tick's solve (0: none; a limit makes "
                               "results depend on the machine's load)", unit="s", ge=0.0, le=10.0)
     active_set_iters: int = param(10, "factorisations of the active-set solve before ADMM "
@@ -134,6 +135,11 @@ class Solver:
     accept_dual: float = param(1e-2, "cost-gradient residual tolerated in a capped ADMM solve",
                                gt=0.0)
     scaling_iters: int = param(2, "passes of the fixed Ruiz equilibration at setup", ge=0, le=50)
+    adaptive_rho: bool = param(True, "ADMM: OSQP adapts its step size rho (kept from tick to tick)")
+    # fixed: OSQP's default (0) derives the interval from the measured setup time, which
+    # would make the iterates depend on the machine's load
+    adaptive_rho_interval: int = param(25, "ADMM: iterations between rho adaptations", ge=1,
+                                       le=100000)
 
 
 @dc.dataclass

@@ -44,10 +44,17 @@ class WbcParams:
                                       gt=0.1)
     posture_follows_height: bool = param(True, "posture reference at the desired CoM height "
                                          "(a table of standing postures), else at the nominal one")
+    posture_min_height: float = param(0.50, "lowest CoM height of the posture table", unit="m",
+                                      gt=0.1)
+    posture_max_height: float = param(0.84, "highest CoM height of the posture table (the "
+                                      "table ends lower where the knees would straighten)",
+                                      unit="m", gt=0.1)
+    posture_height_step: float = param(0.01, "CoM height step of the posture table", unit="m",
+                                       gt=1e-4, le=0.2)
     # contact
     contact_half_size: list[float] = param(doc="half size [x, y] of the usable contact patch "
                                            "under each sole; empty: the whole sole", unit="m",
-                                           gt=0.0, factory=list)
+                                           gt=0.0, max_length=2, factory=list)
     min_normal_force: float = param(1.0, "least normal force per stance contact point", unit="N",
                                     ge=0.0)
     max_normal_force: float = param(3000.0, "largest normal force per contact point", unit="N",

@@ -50,11 +50,12 @@ def make_humanoid_log(parts, L, wall, t_end, fell_at, t_stop) -> dict:
         mpc_footsteps=L["mpc_footsteps"].data().T,
         wbc_t=L["wbc_status"].sample_times(), wbc_solve_s=wst[:, 1], wbc_ok=ok.astype(float),
         wbc_failures=np.array(wst[-1, 2] if len(wst) else 0.0),
+        wbc_iterations=wst[:, 4],
         cmp_command=L["cmp_command"].data().T, contact_schedule=L["schedule"].data().T,
         fell=np.array(fell_at is not None), fell_at=np.array(np.nan if fell_at is None else fell_at),
         wall_time=np.array(wall), t_end=np.array(t_end), t_stop=np.array(t_stop),
         plan_end=np.array(plan.duration), realtime_factor=np.array(t_end / max(wall, 1e-9)),
         cpu_time=np.array(parts.get("cpu_time", np.nan)),
-        wbc_cpu_s=np.array(parts["wbc"].cpu_times, dtype=float),
+        wbc_cpu_s=wst[ok, 3],
         retarget_until=np.array(parts["scenario"].humanoid.swing.retarget_until),
     )

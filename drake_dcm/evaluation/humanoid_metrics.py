@@ -53,6 +53,15 @@ def _stats_ms(x) -> dict:
             "max": float(np.max(ms))}
 
 
+def _stats(x) -> dict | None:
+    """Median, 95th percentile and largest value of ``x`` (None: no values)."""
+    if x is None or not len(x):
+        return None
+    x = np.asarray(x, dtype=float)
+    return {"median": float(np.median(x)), "p95": float(np.percentile(x, 95)),
+            "max": float(np.max(x))}
+
+
 def measured_cop_outside(log: dict, plan) -> np.ndarray:
     """Per log sample with a foot on the ground: distance of the measured CoP outside
     the hull of the contact patches (``plan.foot_half``: gait.contact_size, or the
@@ -81,7 +90,7 @@ def h_tracking_error(log: dict) -> dict | None:
 
 
 def humanoid_summary(log: dict, plan, s: Scenario, notes=()) -> dict:
-    from drake_dcm.evaluation.results import summarize
+    from drake_dcm.evaluation.metrics import summarize
     sm = summarize(log, plan, s)
     fell = bool(log["fell"])
     recovered = False
@@ -91,7 +100,9 @@ def humanoid_summary(log: dict, plan, s: Scenario, notes=()) -> dict:
                                              log["dcm"][-1], log["com_vel"][-1],
                                              s.humanoid.verdict)
     cop_out = measured_cop_outside(log, plan)
-    ms = 1e3 * np.asarray(log["wbc_solve_s"])[np.asarray(log["wbc_ok"]) > 0.5]
+    ok = np.asarray(log["wbc_ok"]) > 0.5
+    iters = log.get("wbc_iterations")          # OSQP iterations per WBC tick
+    ms = 1e3 * np.asarray(log["wbc_solve_s"])[ok]
     ms = ms if len(ms) else np.zeros(1)
     td = touchdown_errors(log, plan, commit=float(log.get("retarget_until", 1.0)))
     td_last = touchdown_errors(log, plan)
@@ -112,6 +123,7 @@ def humanoid_summary(log: dict, plan, s: Scenario, notes=()) -> dict:
                          "max": float(np.max(ms))},
         "wbc_solve_cpu_ms": _stats_ms(log.get("wbc_cpu_s", np.zeros(1))),
         "wbc_failures": int(log["wbc_failures"]),
+        "wbc_iterations": None if iters is None else _stats(np.asarray(iters)[ok]),
         "touchdown_error_m": [None if not np.isfinite(e) else round(float(e), 4) for e in td],
         "touchdown_error_vs_last_mpc_step_m": [None if not np.isfinite(e) else round(float(e), 4)
                                                for e in td_last],

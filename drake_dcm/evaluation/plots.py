@@ -8,7 +8,7 @@ import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 from matplotlib.patches import Rectangle  # noqa: E402
 
-from drake_dcm.evaluation.results import footholds_from_log  # noqa: E402
+from drake_dcm.evaluation.log import footholds_from_log  # noqa: E402
 
 
 def _feet(ax, steps, half, label=None, **kw):

@@ -28,10 +28,9 @@ class LcmBridge:
     an in-process ``DrakeLcm("memq://")`` (``local``) that the diagram uses.
 
     Why: ``DrakeLcm.HandleSubscriptions`` on ``udpm://`` hands over at most one
-    datagram per call, so a 1 kHz loop that is busy (2 shared cores) loses about a
-    quarter of the messages in the kernel (measured: 485 of 1770 received at one
-    call per 4 ms); draining the socket at every pump receives them all, and without
-    python lcm's receive thread, which woke for every datagram on the group (our own
+    datagram per call, so a busy 1 kHz loop leaves messages in the kernel until they
+    are lost; draining the socket at every pump receives them all, without python
+    lcm's receive thread, which wakes for every datagram on the group (our own
     looped-back ones too). ``inbound`` channels are copied network -> local,
     ``outbound`` local -> network (never both: udpm loops our own messages back)."""
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 import numpy as np
 
 from drake_dcm import robot
+from drake_dcm.config.lcm import LcmConfig
 from drake_dcm.lcmtypes import robot_state_t
 from drake_dcm.lcm_io.validation import Rejected
 from drake_dcm.lcm_io.wire import STATE, block_names, name_block
@@ -16,6 +17,9 @@ class JointMap:
     the plant's q / v, ``u_index[i]`` its actuator index. ``limits`` are the effort
     limits in actuator order. ``base_q`` / ``base_v`` are the first indices of the
     floating base (pelvis) in q / v, or None for a fixed-base plant.
+
+    Immutable after construction except for a cache: :meth:`wire_order` remembers the
+    index maps of the joint-name blocks it has seen (a pure function of the block).
     """
 
     def __init__(self, plant, model_instance=None, joint_names=None,
@@ -44,7 +48,7 @@ class JointMap:
             raise ValueError("joint_names must cover every actuator exactly once")
         self.index_of = {n: i for i, n in enumerate(self.names)}
         self.name_block = name_block(self.names)     # the names as encoded on the wire
-        self._orders = {}
+        self._orders = {}       # cache: name block -> wire_order's result
         self.limits = np.asarray(plant.GetEffortUpperLimits(), dtype=float)
         self.limits = np.where(np.isfinite(self.limits), self.limits, np.inf)
         body = get(plant.GetBodyByName, base_body)
@@ -93,10 +97,15 @@ class JointMap:
         return (self.q_index[order], self.nq + self.v_index[order], self.u_index[order])
 
 
-def default_damping_gains(joint_names=None, leg: float = 20.0, upper: float = 5.0):
-    """Damping gains (N.m.s/rad) of the safe DAMPING mode, in ``joint_names`` order."""
+def default_damping_gains(config=None, joint_names=None):
+    """Damping gains (N.m.s/rad) of the safe DAMPING mode, in ``joint_names`` order:
+    ``config.damping_leg`` on the leg joints, ``config.damping_upper`` on the others
+    (``config``: the scenario's :class:`~drake_dcm.config.lcm.LcmConfig`, default its
+    defaults)."""
+    c = config if config is not None else LcmConfig()
     names = joint_names if joint_names is not None else robot.JOINT_NAMES
-    return np.array([leg if n[2:] in robot.LEG_JOINTS else upper for n in names])
+    return np.array([c.damping_leg if n[2:] in robot.LEG_JOINTS else c.damping_upper
+                     for n in names])
 
 
 def state_bytes(jmap: JointMap, x, utime: int, seq: int, joint_torques=None,

@@ -59,11 +59,11 @@ class RawLcmSerializer(SerializerInterface):
     """Serializer for Drake's LcmSubscriberSystem / LcmPublisherSystem that does not
     decode: the subscriber's output is a :class:`RawLcmMessage`. Used so that a
     message of the wrong type is rejected and counted by the decoder instead of
-    raising inside the subscriber."""
+    raising inside the subscriber.
 
-    def __init__(self):
-        SerializerInterface.__init__(self)
-        self._count = 0
+    Stateless: the subscriber deserializes into (a copy of) its own abstract state, so
+    the count of a received message is the held message's count + 1, kept in the
+    subscriber's Context (a cloned Context continues its own count)."""
 
     def __repr__(self):
         return "RawLcmSerializer()"
@@ -72,8 +72,8 @@ class RawLcmSerializer(SerializerInterface):
         return AbstractValue.Make(RawLcmMessage())
 
     def Deserialize(self, buffer, abstract_value):
-        self._count += 1
-        abstract_value.set_value(RawLcmMessage(self._count, bytes(buffer)))
+        held = abstract_value.get_value()
+        abstract_value.set_value(RawLcmMessage(held.count + 1, bytes(buffer)))
 
     def Serialize(self, abstract_value):
         value = abstract_value.get_value()

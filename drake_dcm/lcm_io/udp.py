@@ -2,11 +2,11 @@
 
 The processes' network side (:class:`drake_dcm.lcm_io.bridge.LcmBridge`). The python
 ``lcm`` package receives in a thread of its own that wakes for every datagram on the
-group, our own included (multicast loops them back to every socket on the host): at
-1.6 kHz of traffic that thread, its ring buffer and notify pipe cost the robot-sim and
-the controller several CPU-% each. Here the main loop reads the socket itself when it
-pumps, a datagram on a channel nobody subscribed to costs one ``recv``, and the kernel
-buffer (``recv_buf_size``, default 2 MB) holds what arrives while the loop is busy.
+group, our own included (multicast loops them back to every socket on the host), which
+costs each process CPU at 1.6 kHz of traffic. Here the main loop reads the socket
+itself when it pumps, a datagram on a channel nobody subscribed to costs one ``recv``,
+and the kernel buffer (``recv_buf_size``, default 2 MB) holds what arrives while the
+loop is busy.
 
 Wire format (LCM's "short" message, every message of ours is far below its 64 kB):
 ``uint32 0x4c433032 ("LC02") | uint32 sequence number | channel, NUL | payload``, all

@@ -3,7 +3,8 @@
 A message of the wrong type (fingerprint mismatch), a truncated one, a wrong joint count, an
 unknown or repeated joint name, a NaN or inf anywhere, or an out-of-order / duplicate ``seq``
 is rejected: not forwarded (the last valid value is held), counted per kind (the
-order :data:`REJECT_KINDS`) and logged once per kind (python ``logging``).
+order :data:`REJECT_KINDS`) and logged once per kind (python ``logging``: when the kind's
+count in the decoder's state was 0, so a cloned Context logs as its original would).
 """
 from __future__ import annotations
 
@@ -84,7 +85,8 @@ def check_seq(seq, last_seq):
 
 class ValidatingMixin:
     """Shared by the LCM systems (mixed into a LeafSystem): one abstract state (a frozen
-    dataclass), per-kind counting, and a log line the first time a kind is counted."""
+    dataclass, never changed in place), per-kind counting, and a log line the first time
+    a kind is counted (decided from the counts in the state)."""
 
     _what = "message"
 

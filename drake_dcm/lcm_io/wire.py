@@ -1,8 +1,8 @@
 """The LCM wire format of robot_state_t and robot_command_t, read and written directly.
 
 The generated Python (:mod:`drake_dcm.lcmtypes`) builds a message object and packs
-it field by field, every joint name included; at 1 kHz that was the largest Python
-cost of both processes. The layout (big-endian, ``lcmtypes/*.lcm``) is::
+it field by field, every joint name included, too slow for a 1 kHz Python loop. The
+layout (big-endian, ``lcmtypes/*.lcm``) is::
 
   fingerprint (8) | int64 head fields | int32 n | n x (uint32 len + 1, utf-8, NUL)
                   | float64 arrays (per_joint x n, then the fixed ones) | int8 tail
@@ -10,7 +10,8 @@ cost of both processes. The layout (big-endian, ``lcmtypes/*.lcm``) is::
 :class:`Layout` splits a payload into (head, joint-name block, float64 array, tail)
 and joins them again, byte-identical to ``msg.encode()`` of the generated class. The
 joint-name block of a joint map never changes, so it is encoded once and, on
-receipt, compared as bytes (:meth:`Layout.parse` remembers the last block seen).
+receipt, compared as bytes (:meth:`Layout.parse` caches the last block seen; the
+result of a parse never depends on that cache, only its speed).
 """
 from __future__ import annotations
 
@@ -60,7 +61,7 @@ class Layout:
         self.per_joint, self.fixed = len(per_joint), sum(k for _, k in fixed)
         self._sizes = tuple(k for _, k in fixed)
         self._tail = struct.Struct(">b") if tail else None
-        self._last = (None, b"")        # (n, name block) of the last parse
+        self._last = (None, b"")        # cache: (n, name block) of the last parse
 
     def _unpack_head(self, data) -> tuple:
         if data[:8] != self.fingerprint or len(data) < 8 + self._head.size:

@@ -51,13 +51,17 @@ def _csc_from_entries(rows, cols, shape):
 
 
 class ActiveSetQP:
-    """For one fixed pattern of P (upper triangle, CSC) and A (CSC)."""
+    """For one fixed pattern of P (upper triangle, CSC) and A (CSC).
 
-    SIGMA = 1e-9      # primal regularisation
-    DELTA = 1e-9      # dual regularisation of the kept rows; its inverse on the dropped ones
-    REFINE = 1        # iterative-refinement steps per factorisation
+    ``sigma``: the primal regularisation; ``delta``: the dual regularisation of the kept
+    rows (its inverse on the dropped ones); ``refine``: iterative-refinement steps per
+    factorisation. The object holds only the fixed pattern, its orderings and the last
+    factorisation, all rewritten by every :meth:`solve`: a solve depends on its
+    arguments alone."""
 
-    def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix, groups=()):
+    def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix, groups=(), sigma: float = 1e-9,
+                 delta: float = 1e-9, refine: int = 1):
+        self.sigma, self.delta, self.refine = float(sigma), float(delta), int(refine)
         n, m = A.shape[1], A.shape[0]
         self.n, self.m = n, m
         P, A = sp.csc_matrix(P), sp.csc_matrix(A)
@@ -73,7 +77,7 @@ class ActiveSetQP:
         self._posP, self._posA = pos[:nP], pos[nP + n:nP + n + nA]
         self._posD = pos[nP + n + nA:]
         self._base = np.zeros(K.nnz)
-        self._base[pos[nP:nP + n]] = self.SIGMA
+        self._base[pos[nP:nP + n]] = self.sigma
         # K' in CSR shares K's arrays: K s + K' s + w s is then the exact KKT matrix's
         # product, [P z + A'y, A z], with w = [-diag(P) - 2 sigma, 2 d] taking out the
         # diagonal counted twice and the regularisation.
@@ -113,7 +117,7 @@ class ActiveSetQP:
         data[self._posA] = Ax
         data[self._posD] = -d
         n, w = self.n, self._w
-        np.subtract(-self.SIGMA, data[self._posS], out=w[:n])
+        np.subtract(-self.sigma, data[self._posS], out=w[:n])
         w[n:] = 2.0 * d
         v = self._cur = self._variant(out)
         if v[1] is not None:
@@ -157,12 +161,12 @@ class ActiveSetQP:
             b = np.where(upp, hi, lo)
             rhs[n:] = np.where(keep, b, 0.0)
             out = tuple(i for i, g in enumerate(self._groups) if not keep[g].any())
-            self._factor(Px, Ax, np.where(keep, self.DELTA, 1.0 / self.DELTA), out)
+            self._factor(Px, Ax, np.where(keep, self.delta, 1.0 / self.delta), out)
             s = self._solve_kkt(rhs)
-            for _ in range(self.REFINE + 1):
+            for _ in range(self.refine + 1):
                 s[n:][drop] = 0.0            # the dropped rows' multipliers are zero
                 r = K @ s + KT @ s + w * s   # [P z + A'y, A z]
-                if _ == self.REFINE:
+                if _ == self.refine:
                     break
                 r = rhs - r
                 r[n:][drop] = 0.0

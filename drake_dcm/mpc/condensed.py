@@ -32,7 +32,8 @@ from drake_dcm.mpc.problem import TickData
 
 
 class CondensedDcmMpc:
-    """Same constructor and ``solve`` as :class:`drake_dcm.mpc.sparse_qp.SparseDcmMpc`.
+    """``solve(d)`` as :meth:`drake_dcm.mpc.sparse_qp.SparseDcmMpc.solve`, stateless (every
+    tick a new program; ``eps``, ``max_iter``: the oracle's tight OSQP tolerances).
 
     The inputs are parametrised as u_k = K psi_k + v_k (:meth:`gain`, a fixed
     pre-stabilising feedback) and Gamma holds v instead of u; this is only a change of

@@ -27,18 +27,15 @@ from drake_dcm.config.scenario import Scenario
 
 FREE = -1
 
-# The DSP hull edges couple the two axes, which doubles the band of the KKT system
-# OSQP factorises every tick (measured: refactorisation 230 -> 120 us at N = 100 without
-# them). They are therefore enforced only on the samples of the first HULL_TIME seconds,
-# which always hold the next double support (a step period is under 1 s in our
-# scenarios); further out the per-axis support box of eq. (14) alone applies.
-HULL_TIME = 1.0   # s (ours)
 
-
-def hull_samples(Tk: np.ndarray) -> int:
-    """Number of leading samples (1..K) that carry the DSP hull edges."""
+def hull_samples(Tk: np.ndarray, hull_time: float) -> int:
+    """Number of leading samples (1..K) that carry the DSP hull edges: those within
+    ``hull_time`` (``mpc.hull_time``) of the tick. The edges couple the two axes, which
+    doubles the band of the KKT system factorised every tick, so they are enforced
+    only as far ahead as the next double support; further out the per-axis support box
+    of eq. (14) alone applies."""
     ends = np.cumsum(np.asarray(Tk, dtype=float))
-    return int(max(1, np.searchsorted(ends, HULL_TIME + 1e-9, side="right")))
+    return int(max(1, np.searchsorted(ends, hull_time + 1e-9, side="right")))
 
 
 @dc.dataclass
@@ -155,12 +152,17 @@ def hull_rows(sup, est, footholds, slot_of, half, m, groups=None):
     return n, w, lo, hi
 
 
-class ProblemBuilder:
-    """Builds :class:`TickData` for a scenario's plan, height plan and mode."""
+# Ticks memoised by ProblemBuilder.time_part: about 40 s at 100 Hz (3 kB a tick); 10 s when
+# the height changes, since each tick then holds its own discretisation (31 kB).
+TIME_MEMO, TIME_MEMO_VARYING_HEIGHT = 4096, 1024
 
-    # Ticks memoised by :meth:`time_part`: about 40 s at 100 Hz (3 kB a tick); 10 s when the
-    # height changes, since each tick then holds its own discretisation (31 kB).
-    TIME_MEMO = 4096
+
+class ProblemBuilder:
+    """Builds :class:`TickData` for a scenario's plan, height plan and mode.
+
+    Holds only functions of the plan: per-phase tables, and memos of what a tick needs
+    that depends on its time alone (:meth:`time_part`) or on the number of landed
+    footsteps."""
 
     def __init__(self, s: Scenario, plan: FootstepPlan, height: HeightPlan):
         self.s, self.plan, self.height = s, plan, height
@@ -176,7 +178,7 @@ class ProblemBuilder:
         self.Tk = np.concatenate([[mpc.period], np.full(self.N - 1, rest)])
         self.offsets = np.concatenate([[0.0], np.cumsum(self.Tk)])
         self.mg = s.robot.mass * height.g
-        self.K = hull_samples(self.Tk)
+        self.K = hull_samples(self.Tk, mpc.hull_time)
         sl = mpc.step_limits
         self.sl = sl
         self._tables()
@@ -222,8 +224,7 @@ class ProblemBuilder:
         self._slot_cache = {}
         self._time_memo = {}
         self._time_last = (None, None)
-        if not self.height.constant:
-            self.TIME_MEMO = 1024
+        self._time_memo_cap = TIME_MEMO if self.height.constant else TIME_MEMO_VARYING_HEIGHT
         half = np.asarray(plan.foot_half, dtype=float)[None, :]
         self._pm_half = np.stack((-half, half))          # (2, 1, 2): lower, upper edge
         self._pm_one = np.array([1.0, -1.0])[:, None, None]
@@ -342,7 +343,7 @@ class ProblemBuilder:
         hit = dict(times=times, Ad=Ad, Bd=Bd, T=T, Wf=wf[:, touched], height=at_tick,
                    fixed_cols=T["fixed_idx"][touched], Rw=Rw, Xw=Xw,
                    sup=sup, groups=dsp_groups(sup[:self.K]), touchdown_k=touchdown_k)
-        if len(self._time_memo) < self.TIME_MEMO:
+        if len(self._time_memo) < self._time_memo_cap:
             self._time_memo[key] = hit
         self._time_last = (key, hit)
         return hit
@@ -350,7 +351,7 @@ class ProblemBuilder:
     def warm_up(self, t_end: float) -> None:
         """Fill the :meth:`time_part` memo for the ticks 0, period, ... up to t_end."""
         period = float(self.s.mpc.period)
-        for k in range(int(min(t_end / period + 1.0, self.TIME_MEMO))):
+        for k in range(int(min(t_end / period + 1.0, self._time_memo_cap))):
             self.time_part(k * period)
 
     def build(self, t: float, psi0: np.ndarray, footholds: np.ndarray,
@@ -359,7 +360,8 @@ class ProblemBuilder:
         the latest solution's positions, used to order the feet in DSP bounds; ``tp``
         this tick's :meth:`time_part`, where the caller has it already.
 
-        Vectorised over the samples; equal (to round-off) to :func:`_build_reference`."""
+        Vectorised over the samples; equal (to round-off) to the per-sample
+        :func:`drake_dcm.mpc.reference.build_reference`."""
         m = self.m
         footholds = np.asarray(footholds, dtype=float)
         tp = tp or self.time_part(t)
@@ -401,106 +403,6 @@ class ProblemBuilder:
             com_distance=self.sl.com_distance, hd_max=self._hd_max, h_max=self._h_max,
             hard_terminal=self._hard,
             hull_n=hull[0], hull_w=hull[1], hull_lo=hull[2], hull_hi=hull[3])
-
-
-def _build_reference(self: "ProblemBuilder", t: float, psi0: np.ndarray, footholds: np.ndarray,
-                     estimate: np.ndarray | None = None) -> TickData:
-    """The original per-sample implementation of :meth:`ProblemBuilder.build`, kept as
-    the reference the vectorised builder is tested against (slow: Python loops over
-    the samples calling the plan's queries)."""
-    plan, N, m = self.plan, self.N, self.m
-    times = t + self.offsets
-    mid = times[:-1] + 0.5 * self.Tk
-    h = self.height
-    Ad, Bd = discretize(self.Tk, h.omega(mid), h.omega_dot(mid), h.zdd(mid), h.g)
-    landed = self.touchdowns_before(t)
-    nf = len(plan.sides)
-    slot_of = np.full(nf, FREE, dtype=int)
-    slot_step = np.full(m, -1, dtype=int)
-    slot_fixed = np.zeros((m, 2))
-    slot_nominal = np.zeros((m, 2))
-    for i in range(m):
-        j = landed + i
-        if j < plan.n_steps:
-            slot_step[i] = j
-            slot_of[2 + j] = i
-            slot_nominal[i] = plan.nominal[2 + j]
-            slot_fixed[i] = np.nan if self.steps_on else footholds[2 + j]
-    est = footholds if estimate is None else estimate
-
-    def affine(weights):
-        const, coef = np.zeros(2), np.zeros(m)
-        for f, w in weights.items():
-            if slot_of[f] >= 0:
-                coef[slot_of[f]] += w
-            else:
-                const += w * footholds[f]
-        return const, coef
-
-    r0 = np.zeros((N + 1, 2))
-    Rw = np.zeros((N + 1, m))
-    for k, tk in enumerate(times):
-        r0[k], Rw[k] = affine(plan.cop_reference_weights(tk))
-    # DCM reference: exact backward recursion of eq. (4) driven by cop_ref, xi_ref_N = cop_ref_N.
-    E = Ad[:, 0, 0]                      # e^{a T}
-    F = -Bd[:, 0, 1]                     # (e^{aT} - 1 - aT)/a
-    xr = np.zeros((N + 1, 2))
-    Xr = np.zeros((N + 1, m))
-    xr[N], Xr[N] = r0[N], Rw[N]
-    for k in range(N - 1, -1, -1):
-        v1 = (r0[k + 1] - r0[k]) / self.Tk[k]
-        V1 = (Rw[k + 1] - Rw[k]) / self.Tk[k]
-        xr[k] = (xr[k + 1] + r0[k] * (E[k] - 1.0) + v1 * F[k]) / E[k]
-        Xr[k] = (Xr[k + 1] + Rw[k] * (E[k] - 1.0) + V1 * F[k]) / E[k]
-    half = plan.foot_half
-    lo = np.zeros((N, 2)); hi = np.zeros((N, 2))
-    lo_slot = np.full((N, 2), FREE, dtype=int); hi_slot = np.full((N, 2), FREE, dtype=int)
-    for k in range(N):
-        sup = plan.support(times[k + 1])
-        for ax in range(2):
-            vals = [est[f][ax] for f in sup]
-            f_lo, f_hi = sup[int(np.argmin(vals))], sup[int(np.argmax(vals))]
-            for f, bound, slots, sign in ((f_lo, lo, lo_slot, -1.0), (f_hi, hi, hi_slot, 1.0)):
-                bound[k, ax] = sign * half[ax]
-                if slot_of[f] >= 0:
-                    slots[k, ax] = slot_of[f]
-                else:
-                    bound[k, ax] += footholds[f][ax]
-    sups = np.array([[plan.support(tk)[0], plan.support(tk)[-1]] for tk in times[1:self.K + 1]],
-                    dtype=int)
-    hull = hull_rows(sups, np.asarray(est, dtype=float), footholds, slot_of, half, m)
-    sl = self.sl
-    reach_prev_slot = np.full(m, FREE, dtype=int)
-    reach_prev = np.zeros((m, 2))
-    reach_lo = np.full((m, 2), -np.inf)
-    reach_hi = np.full((m, 2), np.inf)
-    touchdown_k = np.full(m, -1, dtype=int)
-    for i in range(m):
-        j = slot_step[i]
-        if j < 0:
-            continue
-        prev = plan.stance_foothold_before(j)
-        if slot_of[prev] >= 0:
-            reach_prev_slot[i] = slot_of[prev]
-        else:
-            reach_prev[i] = footholds[prev]
-        left = plan.sides[2 + j] == "left"
-        reach_lo[i] = [-sl.max_backward, sl.min_width if left else -sl.max_width]
-        reach_hi[i] = [sl.max_forward, sl.max_width if left else -sl.min_width]
-        td = plan.touchdown[j]
-        if td <= times[-1]:
-            touchdown_k[i] = max(1, int(np.argmin(np.abs(times - td))))
-    r = self.s.robot
-    return TickData(
-        t=t, Tk=self.Tk, times=times, Ad=Ad, Bd=Bd, psi0=np.asarray(psi0, dtype=float),
-        slot_step=slot_step, slot_fixed=slot_fixed, slot_nominal=slot_nominal,
-        r0=r0, Rw=Rw, xr0=xr[1:], Xw=Xr[1:], lo=lo, lo_slot=lo_slot, hi=hi, hi_slot=hi_slot,
-        reach_prev_slot=reach_prev_slot, reach_prev=reach_prev, reach_lo=reach_lo,
-        reach_hi=reach_hi, touchdown_k=touchdown_k, com_distance=sl.com_distance,
-        hd_max=(r.hdot_max / self.mg) if self.cmp_on else 0.0,
-        h_max=(r.h_max / self.mg) if self.cmp_on else 0.0,
-        hard_terminal=self.s.mpc.terminal == "hard",
-        hull_n=hull[0], hull_w=hull[1], hull_lo=hull[2], hull_hi=hull[3])
 
 
 def fold_fixed_slots(d: TickData) -> TickData:

@@ -1,12 +1,15 @@
-"""One MPC tick of the walking controller, free of Drake's systems framework.
+"""One MPC tick of the walking controller: a pure step, free of Drake's systems framework.
 
-:class:`MpcTick` owns what the controller remembers between ticks: the plan's
-footholds (landed ones final, upcoming ones as last adjusted), the planned CoP,
-Hdot and H at the current time (the MPC's own continuous states), and the last
-valid solution. Each call to :meth:`MpcTick.step` reads the CoM state, forms the
-initial DCM xi = x + xdot/omega(t) (eq. 2), updates and solves the QP, and
-returns what the controller commands for the next tick. A bad state or a failed
-solve never reaches the outputs: the previous plan, shifted in time, is used.
+:class:`MpcState` is everything the controller remembers between ticks: the plan's
+footholds (landed ones final, upcoming ones as last adjusted), the planned CoP, Hdot
+and H at the current time (the MPC's own continuous states), the last valid solution,
+the QP solver's state (warm start, failure streak, OSQP's rho, the run's scaling), the
+counters, the last output and the footholds pinned to measured landings. It is
+immutable: :meth:`MpcTick.step` maps (state, t, CoM state) to (new state, output). It
+reads the CoM state, forms the initial DCM xi = x + xdot/omega(t) (eq. 2), builds and
+solves the QP of eqs. (8)-(15) and returns what the controller commands for the next
+tick. A bad state or a failed solve never reaches the outputs: the previous plan,
+shifted in time, is used.
 """
 from __future__ import annotations
 
@@ -19,14 +22,25 @@ from drake_dcm.model.gait import FootstepPlan
 from drake_dcm.model.height import HeightPlan
 from drake_dcm.mpc.sparse_qp import MpcSolution, SparseDcmMpc
 from drake_dcm.mpc.problem import ProblemBuilder
+from drake_dcm.mpc.warm_start import SolverState
 from drake_dcm.config.scenario import Scenario
 
 # Status codes on the controller's status port.
 OK, FALLBACK, BAD_STATE = 0, 1, 2
 _MEMORY = np.array([HD, COP, H])     # the components the MPC carries between ticks
+# Ticks memoised at most when memoising (~50 kB each at N = 100).
+STATIC_MEMO = 1024
+# The MPC's CoP state is clamped this far inside the support box after a landing is
+# pinned (a numerical margin, so that its first samples' bounds are not active).
+CLAMP_MARGIN = 1e-3   # m
 
 
-@dc.dataclass
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a.flags.writeable = False
+    return a
+
+
+@dc.dataclass(frozen=True)
 class TickOutput:
     dcm: np.ndarray        # (3,) planned DCM at t + dt
     com: np.ndarray        # (3,) planned CoM at t + dt
@@ -40,97 +54,187 @@ class TickOutput:
     iterations: int
     failures: int
     bad_states: int
+    # The tick's solve, for diagnostics (timing, OSQP status, QP data); None when the
+    # tick solved nothing (a bad state, or the initial output).
+    solution: MpcSolution | None = None
+
+    def __deepcopy__(self, memo):
+        return self
+
+
+@dc.dataclass(frozen=True)
+class Landing:
+    """A footstep pinned to where the foot landed: the MPC's foothold of it then
+    (``planned``, what it commanded) and the measured one it uses from time ``t`` on."""
+    step: int
+    t: float
+    planned: np.ndarray
+    measured: np.ndarray
+
+
+@dc.dataclass(frozen=True)
+class MpcState:
+    """The MPC's state between ticks (see the module docstring). Never written in place
+    (its arrays are read-only), so a copy is the object itself."""
+    footholds: np.ndarray               # (n_footholds, 2)
+    output: TickOutput                  # the last output (held on a bad state)
+    memory: np.ndarray | None = None    # (2, 3): hd, cop, H per axis at the current time (scaled)
+    last: MpcSolution | None = None     # the last good solution (the fallback's plan)
+    solver: SolverState | None = None   # the QP solver's (None before the first solve)
+    failures: int = 0                   # failed solves
+    bad_states: int = 0                 # ticks with a non-finite CoM state
+    landings: tuple[Landing, ...] = ()  # pinned footsteps, in landing order
+    cop_clamps: int = 0                 # ticks whose CoP memory was clamped after a pin
+
+    def __deepcopy__(self, memo):
+        return self
 
 
 class MpcTick:
+    """The step of the MPC (:meth:`step`) for one scenario's plan, height plan and mode.
+
+    It holds no run-time state: the problem builder and the MPC (their patterns,
+    workspaces and memos) and, with ``memoise``, the tick data of the ticks met before
+    (a function of the tick's time and footholds) are caches. ``memoise``: for runs
+    that meet the same tick times again (the sweep's cases of one mode); a single run
+    never does. ``mpc_factory(builder)`` makes the QP solver (default
+    :class:`SparseDcmMpc` for ``s.mpc``)."""
+
     def __init__(self, s: Scenario, plan: FootstepPlan | None = None,
-                 height: HeightPlan | None = None, mpc_factory=None):
+                 height: HeightPlan | None = None, mpc_factory=None, memoise: bool = False):
         self.s = s
         self.plan = plan or FootstepPlan.from_scenario(s)
         self.height = height or HeightPlan.from_scenario(s, self.plan)
+        self.period = s.mpc.period
         self.builder = ProblemBuilder(s, self.plan, self.height)
         self.builder.warm_up(self.plan.duration + s.sim.settle_time)
-        b = self.builder
-        factory = mpc_factory or (lambda: SparseDcmMpc(b.N, b.m, b.Tk, s.mpc.weights, b.mg,
-                                                       s.mpc.solver.eps, free_slots=b.steps_on,
-                                                       cmp=b.cmp_on))
-        self.mpc = factory()
-        self.footholds = self.plan.nominal.copy()
-        self.memory = None          # (2, 3): hd, cop, H per axis at the current time (scaled)
-        self.last: MpcSolution | None = None
-        self.failures = 0
-        self.bad_states = 0
-        self.output: TickOutput | None = None
+        factory = mpc_factory or (lambda b: SparseDcmMpc.for_problem(b, s.mpc.weights,
+                                                                     s.mpc.solver))
+        self.mpc = factory(self.builder)
+        self._memoise = bool(memoise)
         self._static = {}           # (time, footholds) -> TickData, modes without steps
-        # Memoise the tick data (see step): for runs that meet the same tick times again
-        # (the sweep's cases of one mode; set by its lean runs). A single run never does.
-        self.memoise = False
 
-    STATIC_MEMO = 1024              # ticks memoised at most (~50 kB each at N = 100)
+    # ------------------------------------------------------------ state
+    def initial_state(self) -> MpcState:
+        """The state before the first tick: the planned footholds, no memory yet, and
+        the output held until a tick succeeds (the CoP reference at t = 0)."""
+        footholds = _frozen(self.plan.nominal.copy())
+        ref = self.plan.cop_reference(0.0, footholds)
+        steps = np.zeros((self.plan.n_steps, 3))
+        steps[:, :2] = footholds[2:]
+        z = float(self.height.z(0.0))
+        out = TickOutput(
+            dcm=np.array([ref[0], ref[1], z]), com=np.array([ref[0], ref[1], z]), cop=ref.copy(),
+            cmp=ref.copy(), hdot=np.zeros(2), h=np.zeros(2), footsteps=steps, status=OK,
+            solve_time=0.0, iterations=0, failures=0, bad_states=0)
+        return MpcState(footholds=footholds, output=out)
 
-    def shared(self) -> list:
-        """What a copy of this tick may share instead of copying: the scenario, the plans,
-        the problem builder, the memoised tick data and the MPC's solver handles."""
-        return [self.s, self.plan, self.height, self.builder, self._static] + self.mpc.solver_handles()
-
-    def set_landed_footstep(self, step: int, xy) -> None:
-        """Pin footstep ``step`` to where the foot actually landed (measured), so the
-        CoP plan uses the real foothold from then on. Non-finite input is ignored."""
-        xy = np.asarray(xy, dtype=float)[:2]
-        if np.all(np.isfinite(xy)):
-            self.footholds[2 + step] = xy
-
-    def initial_memory(self, t):
-        ref = self.plan.cop_reference(t, self.footholds)
+    def initial_memory(self, t, footholds):
+        ref = self.plan.cop_reference(t, footholds)
         return np.array([[0.0, ref[0], 0.0], [0.0, ref[1], 0.0]])
 
-    def step(self, t: float, com_state) -> TickOutput:
+    # ------------------------------------------------------------ the step
+    def step(self, state: MpcState, t: float, com_state, feet=None) -> tuple[MpcState, TickOutput]:
+        """(new state, output) of the tick at ``t`` from ``state`` and the CoM state
+        [x, y, z, xd, yd, zd]. ``feet``: the measured sole centres (6: left, right), to
+        pin landed footsteps first (:meth:`pin_landings`)."""
+        if feet is not None:
+            state = self.pin_landings(state, t, feet)
         com_state = np.asarray(com_state, dtype=float)
         if com_state.shape != (6,) or not np.isfinite(com_state).all():
-            self.bad_states += 1
-            return self._hold(BAD_STATE)
-        if self.memory is None:
-            self.memory = self.initial_memory(t)
+            return self._hold(dc.replace(state, bad_states=state.bad_states + 1), BAD_STATE)
+        memory = state.memory if state.memory is not None else \
+            self.initial_memory(t, state.footholds)
         tp = self.builder.time_part(t)
         hp = tp["height"]
         psi0 = np.empty((2, 5))
         psi0[:, XI] = com_state[:2] + com_state[3:5] / hp["omega"]
         psi0[:, X] = com_state[:2]
-        psi0[:, _MEMORY] = self.memory
-        if self.builder.steps_on or not self.memoise:
-            d = self.builder.build(t, psi0, self.footholds, tp=tp)
+        psi0[:, _MEMORY] = memory
+        footholds = state.footholds
+        if self.builder.steps_on or not self._memoise:
+            d = self.builder.build(t, psi0, footholds, tp=tp)
         else:
             # Without step adjustment the footholds stay the plan's (or the landings
             # measured): a tick's data are a function of its time and initial state, and
             # the ones of a time and footholds met before are reused (the MPC's too).
-            key = (round(t * 1e9), self.footholds.tobytes())
+            key = (round(t * 1e9), footholds.tobytes())
             d = self._static.get(key)
             if d is None:
-                d = self.builder.build(t, psi0, self.footholds, tp=tp)
+                d = self.builder.build(t, psi0, footholds, tp=tp)
                 d.key = key
-                if len(self._static) < self.STATIC_MEMO:
+                if len(self._static) < STATIC_MEMO:
                     self._static[key] = d
             else:
                 d = d.with_psi0(psi0)
-        sol = self.mpc.solve(d)
-        status = OK
+        sol = self.mpc.solve(d, state.solver)
+        status, failures, last = OK, state.failures, state.last
         if sol.ok:
-            self.last = sol
+            last = sol
             used = sol.slot_step >= 0
-            self.footholds[2 + sol.slot_step[used]] = sol.slots[used]
+            if used.any():
+                footholds = footholds.copy()
+                footholds[2 + sol.slot_step[used]] = sol.slots[used]
+                _frozen(footholds)
             psi_now, psi_next = sol.psi[:, 0], sol.psi[:, 1]
         else:
-            self.failures += 1
+            failures += 1
             status = FALLBACK
-            if self.last is None:
-                return self._hold(FALLBACK, sol)
+            if last is None:
+                return self._hold(dc.replace(state, memory=_frozen(memory),
+                                             solver=sol.solver_state, failures=failures),
+                                  FALLBACK, sol)
             # The previous plan, shifted to now: its samples interpolated at t and t + dt.
-            psi_now = self._interp(self.last, t)
-            psi_next = self._interp(self.last, t + self.builder.Tk[0])
+            psi_now = self._interp(last, t)
+            psi_next = self._interp(last, t + self.builder.Tk[0])
             psi_now[:, [XI, X]] = psi0[:, [XI, X]]
-        self.memory = psi_next[:, _MEMORY]
-        self.output = self._outputs(hp, psi_now, psi_next, status, sol)
-        return self.output
+        out = self._outputs(hp, psi_now, psi_next, status, sol, footholds, failures,
+                            state.bad_states)
+        return dc.replace(state, footholds=footholds, output=out,
+                          memory=_frozen(psi_next[:, _MEMORY]), last=last,
+                          solver=sol.solver_state, failures=failures), out
+
+    def pin_landings(self, state: MpcState, t: float, feet) -> MpcState:
+        """Pin every footstep whose touchdown has come (and is not pinned yet) to the
+        measured sole position of its foot (``feet``: left, right [x, y, z]), so the CoP
+        plan uses the real foothold from then on; non-finite feet are not pinned. Then
+        keep the MPC's CoP memory inside the support box of this tick and the next one:
+        a pin moves the box by the landing error, and a CoP state left outside it makes
+        the QP infeasible from then on (the memory is then propagated from the stale
+        plan, which stays outside)."""
+        plan = self.plan
+        feet = np.asarray(feet, dtype=float).reshape(2, 3)
+        pinned = {p.step for p in state.landings}
+        footholds, landings = state.footholds, state.landings
+        for j in range(plan.n_steps):
+            if j in pinned or t < plan.touchdown[j] - 1e-9:
+                continue
+            side = 0 if plan.sides[2 + j] == "left" else 1
+            if np.all(np.isfinite(feet[side])):
+                if footholds is state.footholds:
+                    footholds = footholds.copy()
+                landings += (Landing(j, t, _frozen(footholds[2 + j].copy()),
+                                     _frozen(feet[side, :2].copy())),)
+                footholds[2 + j] = feet[side, :2]
+        if footholds is not state.footholds:
+            state = dc.replace(state, footholds=_frozen(footholds), landings=landings)
+        mem = state.memory
+        if mem is None:
+            return state
+        t1 = t + float(self.builder.Tk[0])
+        lo0, hi0 = plan.support_box(t, state.footholds)
+        lo1, hi1 = plan.support_box(t1, state.footholds)
+        margin = CLAMP_MARGIN
+        lo, hi = np.maximum(lo0, lo1) + margin, np.minimum(hi0, hi1) - margin
+        bad = lo > hi
+        lo[bad], hi[bad] = lo1[bad] + margin, hi1[bad] - margin
+        cop = np.clip(mem[:, 1], lo, hi)
+        if np.array_equal(cop, mem[:, 1]):
+            return state
+        new = mem.copy()
+        new[:, 1] = cop
+        clamped = bool(np.any(np.abs(cop - mem[:, 1]) > 1e-9))
+        return dc.replace(state, memory=_frozen(new), cop_clamps=state.cop_clamps + clamped)
 
     @staticmethod
     def _interp(sol: MpcSolution, t):
@@ -140,7 +244,8 @@ class MpcTick:
                 out[ax, c] = np.interp(t, sol.times, sol.psi[ax, :, c])
         return out
 
-    def _outputs(self, hp, psi_now, psi_next, status, sol) -> TickOutput:
+    def _outputs(self, hp, psi_now, psi_next, status, sol, footholds, failures,
+                 bad_states) -> TickOutput:
         """``hp``: the height plan at the tick (:meth:`ProblemBuilder.time_part`).
         In plain floats: a dozen numbers (numpy calls on pairs cost more)."""
         mg, z1, c = self.builder.mg, hp["z1"], hp["c"]
@@ -148,7 +253,7 @@ class MpcTick:
         cop = (0.5 * (n0[COP] + x0[COP]), 0.5 * (n1[COP] + x1[COP]))
         hd = (0.5 * (n0[HD] + x0[HD]), 0.5 * (n1[HD] + x1[HD]))
         steps = np.empty((self.plan.n_steps, 3))
-        steps[:, :2] = self.footholds[2:]
+        steps[:, :2] = footholds[2:]
         steps[:, 2] = self.height.ground
         return TickOutput(
             dcm=np.array([x0[XI], x1[XI], z1 + hp["zd1"] / hp["w1"]]),
@@ -157,21 +262,12 @@ class MpcTick:
             hdot=np.array(hdot_xy(hd[0] * mg, hd[1] * mg)),
             h=np.array(hdot_xy(x0[H] * mg, x1[H] * mg)), footsteps=steps, status=status,
             solve_time=sol.solve_time, iterations=sol.iterations,
-            failures=self.failures, bad_states=self.bad_states)
+            failures=failures, bad_states=bad_states, solution=sol)
 
-    def _hold(self, status, sol: MpcSolution | None = None) -> TickOutput:
-        if self.output is None:
-            t = 0.0
-            ref = self.plan.cop_reference(t, self.footholds)
-            steps = np.zeros((self.plan.n_steps, 3))
-            steps[:, :2] = self.footholds[2:]
-            z = float(self.height.z(t))
-            self.output = TickOutput(
-                dcm=np.array([ref[0], ref[1], z]), com=np.array([ref[0], ref[1], z]), cop=ref.copy(),
-                cmp=ref.copy(), hdot=np.zeros(2), h=np.zeros(2), footsteps=steps, status=status,
-                solve_time=0.0, iterations=0, failures=self.failures, bad_states=self.bad_states)
-        out = dc.replace(self.output, status=status, failures=self.failures,
-                         bad_states=self.bad_states,
-                         solve_time=sol.solve_time if sol else 0.0)
-        self.output = out
-        return out
+    @staticmethod
+    def _hold(state: MpcState, status, sol: MpcSolution | None = None):
+        """(state, output): the last output held, with this tick's status and counters."""
+        out = dc.replace(state.output, status=status, failures=state.failures,
+                         bad_states=state.bad_states, solve_time=sol.solve_time if sol else 0.0,
+                         solution=sol)
+        return dc.replace(state, output=out), out

@@ -1,4 +1,11 @@
-"""Humanoid runs: simulate the closed loop to its end or its fall, and the sweep's lean run."""
+"""Humanoid runs: simulate the closed loop to its end or its fall, and the sweep's lean run.
+
+The run-time checks live here, not in the diagram: the fall monitor (pelvis height and
+torso / pelvis tilt, ``humanoid.verdict``) and the sweep's early capture (the DCM
+``sim.capture_depth`` inside the feet, checked every MPC tick from
+``humanoid.verdict.capture_delay`` after the last touchdown). The end-of-run verdict is
+:func:`drake_dcm.evaluation.humanoid_metrics.captured` (``humanoid.verdict``).
+"""
 from __future__ import annotations
 
 import time

@@ -1,14 +1,14 @@
 """Runs of the reduced model: ``run_lipm`` simulates the closed loop of
 :func:`drake_dcm.stations.lipm_station.build_lipm` to the end of the plan plus the
 settle time (or until a fall) and returns its loggers (see
-:mod:`drake_dcm.evaluation.results` for the log keys and the verdict).
+:mod:`drake_dcm.evaluation.log` for the log keys and
+:mod:`drake_dcm.evaluation.verdict` for the verdict).
 ``run_lipm_verdict`` is the sweep's lean run: no loggers, and it may stop early once
 the robot is captured for good. :class:`SharedPrefix` gives the same verdicts for runs
 that differ only in the push force, simulating their common part once.
 """
 from __future__ import annotations
 
-import copy
 import dataclasses as dc
 import math
 import time
@@ -41,8 +41,10 @@ def run_lipm(s: Scenario, mpc_factory=None) -> dict:
     sim.AdvanceTo(t_end)
     wall = time.perf_counter() - wall
     logs = {k: lg.FindLog(ctx) for k, lg in parts["loggers"].items()}
-    return dict(scenario=s, plan=plan, height=parts["height"], logs=logs,
-                tick=parts["controller"].tick, wall_time=wall, t_end=ctx.get_time())
+    ctrl = parts["controller"]
+    return dict(scenario=s, plan=plan, height=parts["height"], logs=logs, tick=ctrl.tick,
+                mpc_state=ctrl.mpc_state(ctrl.GetMyContextFromRoot(ctx)), wall_time=wall,
+                t_end=ctx.get_time())
 
 
 _TERMINATED = SimulatorStatus.ReturnReason.kReachedTerminationCondition
@@ -77,32 +79,27 @@ class _LeanRun:
                     or not _on_grid(self.next_check, s.mpc.period)):
                 block = 1
         self.block = block
-        diagram, parts = build_lipm(s, log=False, block=block, plan=plan)
+        # memoise: the cases of a SharedPrefix meet its ticks again
+        diagram, parts = build_lipm(s, log=False, block=block, plan=plan, memoise=True)
         self.s, self.early_stop = s, early_stop
         self.sim = Simulator(diagram)
         ctx = self.sim.get_mutable_context()
         self.plant, self.plan, self.height = parts["plant"], parts["plan"], parts["height"]
         self.push, self.controller = parts["push"], parts["controller"]
-        self.controller.tick.memoise = True      # (the cases of a SharedPrefix meet its ticks again)
         self.pctx = self.plant.GetMyContextFromRoot(ctx)
         self.captured = self.ended = False
         self.sim.set_monitor(self._monitor)
         self.sim.Initialize()
 
     def snapshot(self):
-        """The run's state now, to continue from later (:meth:`restore`): the context,
-        a copy of the controller's Python state (sharing the solver workspaces, see
-        :meth:`SparseDcmMpc.solver_handles`), OSQP's rho, and the run's own flags."""
-        tick = self.controller.tick
-        memo = {id(o): o for o in tick.shared() if o is not None}
-        return (self.sim.get_context().Clone(), copy.deepcopy(tick, memo), memo,
-                tick.mpc.solver_state(), (self.next_check, self.captured, self.ended))
+        """The run's state now, to continue from later (:meth:`restore`): a clone of the
+        context (every system keeps its state there, the MPC's included) and the run's
+        own flags."""
+        return self.sim.get_context().Clone(), (self.next_check, self.captured, self.ended)
 
     def restore(self, snap) -> None:
-        ctx, tick, memo, solver_state, flags = snap
+        ctx, flags = snap
         self.sim.get_mutable_context().SetTimeStateAndParametersFrom(ctx)
-        self.controller.tick = copy.deepcopy(tick, dict(memo))
-        self.controller.tick.mpc.set_solver_state(solver_state)
         self.next_check, self.captured, self.ended = flags
         self.sim.Initialize(InitializeParams(suppress_initialization_events=True))
 
@@ -166,7 +163,7 @@ class _LeanRun:
 def run_lipm_verdict(s: Scenario, early_stop: bool = True) -> dict:
     """(recovered, fell_at, t_end, stopped_early) of one run, without loggers.
 
-    Without ``early_stop`` it is the verdict of :func:`drake_dcm.evaluation.results.summarize`:
+    Without ``early_stop`` it is the verdict of :func:`drake_dcm.evaluation.metrics.summarize`:
     no fall until the end of the plan plus the settle time, and then the DCM within
     ``capture_tolerance`` of the support polygon and the CoM slower than
     ``capture_speed``. With it the run also ends, recovered, as soon as the early

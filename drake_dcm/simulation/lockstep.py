@@ -3,20 +3,21 @@ from __future__ import annotations
 
 from drake_dcm.apps.controller_process import ControllerProcess
 from drake_dcm.apps.robot_sim_process import RobotSimProcess
-from drake_dcm.stations.hardware_station import WATCHDOG_TIMEOUT
 
 
-def run_lockstep(scenario, t_end: float, faults=None, watchdog_timeout=WATCHDOG_TIMEOUT,
-                 step: float = 0.001, on_step=None, lcm=None):
+def run_lockstep(scenario, t_end: float, faults=None, step: float = 0.001, on_step=None,
+                 lcm=None):
     """robot-sim and controller on one ``memq://`` DrakeLcm, two Simulators stepped
     alternately by ``step`` (robot first), not in real time. The same start-up as
     the two processes: the robot holds, the controller starts on the first state,
-    the robot starts on the first command. ``on_step(t, rob, ctl)`` is called after
-    each step. Returns (rob, ctl): :class:`RobotSimProcess`, :class:`ControllerProcess`."""
+    the robot starts on the first command. Both read the scenario's ``lcm`` section
+    (e.g. ``lcm.watchdog_timeout``); ``faults`` (StreamFaults) act on the state stream.
+    ``on_step(t, rob, ctl)`` is called after each step. Returns (rob, ctl):
+    :class:`RobotSimProcess`, :class:`ControllerProcess`."""
     from pydrake.lcm import DrakeLcm
     lcm = lcm or DrakeLcm("memq://")
     rob = RobotSimProcess(scenario, lcm, faults=faults)
-    ctl = ControllerProcess(scenario, lcm, watchdog_timeout=watchdog_timeout)
+    ctl = ControllerProcess(scenario, lcm)
     rob.hold_step(0.0)
     ctl.wait_first_state(timeout=1.0)
     ctl.advance_to(ctl.parts["encoder"].offset)    # the first command goes out at its phase
@@ -36,4 +37,3 @@ def run_lockstep(scenario, t_end: float, faults=None, watchdog_timeout=WATCHDOG_
         if on_step is not None:
             on_step(t, rob, ctl)
     return rob, ctl
-

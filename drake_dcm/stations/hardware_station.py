@@ -4,61 +4,40 @@ behind LCM.
 ::
 
   build_hardware (controller process)
-    ROBOT_STATE ─▶ add_robot_lcm_interface ─plant_state─▶ controller (controller.py)
+    ROBOT_STATE ─▶ add_robot_lcm_interface ─plant_state─▶ add_walking_controller
                                   ▲                              │ joint_torques
     ROBOT_COMMAND ◀───────────────┴──────────────────────────────┘
     CONTROLLER_STATUS ◀── ControllerStatusEncoder (MPC / WBC status, watchdog, rejections)
 
   build_robot_sim (robot process)
     ROBOT_COMMAND ─▶ add_robot_lcm_driver (joint PD, damping on timeout) ─▶ MultibodyPlant
-    MultibodyPlant (1 ms SAP, ground, push) ─▶ RobotStateEncoder ─▶ ROBOT_STATE (1 kHz,
-                                                 optional StreamFaults)
+    MultibodyPlant (SAP, ground, push) ─▶ RobotStateEncoder ─▶ ROBOT_STATE (optional
+                                                                StreamFaults)
 
 The controller subdiagram is the one :func:`drake_dcm.stations.humanoid_station.build_humanoid`
-runs against the MultibodyPlant directly (:func:`add_walking_controller`); the LCM
-interface exports the same port names (``plant_state`` out, ``joint_torques`` in).
-
-Both builders take the LCM as a URL or a ``pydrake.lcm.DrakeLcm``: pass one DrakeLcm
-(``memq://``) to both to run the two diagrams in one process.
+runs against the MultibodyPlant directly; the LCM interface exports the same port names
+(``plant_state`` out, ``joint_torques`` in). Both builders read the scenario's ``lcm``
+section and take the LCM as a URL or a ``pydrake.lcm.DrakeLcm`` (default: ``lcm.url``):
+pass one ``memq://`` DrakeLcm to both to run the two diagrams in one process.
 """
 from __future__ import annotations
 
 import numpy as np
-from pydrake.lcm import DrakeLcm
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
 from drake_dcm import robot
+from drake_dcm.config.humanoid import humanoid_scenario
+from drake_dcm.lcm_io.raw import as_drake_lcm
 from drake_dcm.model.gait import FootstepPlan
 from drake_dcm.model.height import HeightPlan
-from drake_dcm.stations.lcm_interface import add_robot_lcm_driver, add_robot_lcm_interface
-from drake_dcm.systems.push_disturbance import PushDisturbance
-from drake_dcm.stations.walking_controller import add_walking_controller
-from drake_dcm.config.humanoid import humanoid_scenario
-from drake_dcm.config.lcm import LcmConfig
-from drake_dcm.systems.humanoid_probe import HumanoidProbe
-from drake_dcm.systems.push_to_spatial_force import PushToSpatialForce
 from drake_dcm.stations.humanoid_station import add_humanoid_plant
-from drake_dcm.evaluation.humanoid_log import probe_log
-
-_DEFAULT = LcmConfig()
-DEFAULT_LCM_URL = _DEFAULT.url
-STATE_CHANNEL = _DEFAULT.state_channel
-COMMAND_CHANNEL = _DEFAULT.command_channel
-STATUS_CHANNEL = _DEFAULT.status_channel
-REARM_CHANNEL = _DEFAULT.rearm_channel
-WATCHDOG_TIMEOUT = _DEFAULT.watchdog_timeout
-COMMAND_TIMEOUT = _DEFAULT.command_timeout
-STATUS_PERIOD = _DEFAULT.status_period
-PUBLISH_PERIOD = _DEFAULT.state_period
-# The controller decodes states and sends ROBOT_COMMAND at the WBC's rate (500 Hz): its
-# torques change no faster, and at 1 kHz the decoding and encoding were measured to cost
-# about 0.15 s of CPU per simulated second, which a real-time controller cannot spare.
-
-
-def _lcm(lcm):
-    return DrakeLcm(lcm) if isinstance(lcm, str) else lcm
+from drake_dcm.stations.lcm_interface import add_robot_lcm_driver, add_robot_lcm_interface
+from drake_dcm.stations.walking_controller import add_walking_controller
+from drake_dcm.systems.humanoid_probe import HumanoidProbe
+from drake_dcm.systems.push_disturbance import PushDisturbance
+from drake_dcm.systems.push_to_spatial_force import PushToSpatialForce
 
 
 def controller_plant(s) -> MultibodyPlant:
@@ -69,33 +48,32 @@ def controller_plant(s) -> MultibodyPlant:
     return plant
 
 
-def build_hardware(scenario, lcm=DEFAULT_LCM_URL,
-                   watchdog_timeout: float = WATCHDOG_TIMEOUT, mpc_factory=None,
-                   add_interface_system: bool = True, log_period: float | None = None,
-                   log: bool = True):
-    """The controller subdiagram with the LCM interface in place of the plant.
-    Returns (diagram, parts); ``parts["decoder"].rearm(root_context)`` re-arms the
-    watchdog. ``log_period`` None: ``humanoid.log_period``. ``log`` False: only the
-    ``state_utime`` logger (the counters' state age), none of the others."""
+def build_hardware(scenario, lcm=None, mpc_factory=None, add_interface_system: bool = True,
+                   log_period: float | None = None, log: bool = True):
+    """The controller subdiagram with the LCM interface in place of the plant. States are
+    decoded and commands sent at the WBC's rate (``humanoid.wbc_period``): its torques
+    change no faster. Returns (diagram, parts); ``parts["decoder"].rearm(root_context)``
+    re-arms the watchdog. ``log_period`` None: ``humanoid.log_period``. ``log`` False:
+    only the ``state_utime`` logger (the counters' state age)."""
     s, notes = humanoid_scenario(scenario)
     opt = s.humanoid
     plan = FootstepPlan.from_scenario(s)
     height = HeightPlan.from_scenario(s, plan)
-    lcm = _lcm(lcm)
+    lcm = as_drake_lcm(s.lcm.url if lcm is None else lcm)
     plant = controller_plant(s)
     b = DiagramBuilder()
-    io = add_robot_lcm_interface(
-        b, plant, lcm, state_channel=STATE_CHANNEL, command_channel=COMMAND_CHANNEL,
-        status_channel=STATUS_CHANNEL, timeout=watchdog_timeout,
-        publish_period=opt.wbc_period, status_period=STATUS_PERIOD,
-        n_footsteps=plan.n_steps, add_interface_system=add_interface_system)
+    io = add_robot_lcm_interface(b, plant, lcm, s.lcm, period=opt.wbc_period,
+                                 n_footsteps=plan.n_steps,
+                                 add_interface_system=add_interface_system)
     ctl, cparts = add_walking_controller(b, s, plant, plan, height, mpc_factory)
     b.Connect(io["plant_state"], ctl.GetInputPort("plant_state"))
     b.Connect(ctl.GetOutputPort("joint_torques"), io["joint_torques"])
-    for st, out in (("dcm", "desired_dcm"), ("cop", "desired_cop"), ("cmp", "desired_cmp"),
-                    ("hdot", "desired_hdot"), ("footsteps", "footsteps"),
-                    ("mpc_status", "mpc_status"), ("wbc_status", "wbc_status")):
-        b.Connect(ctl.GetOutputPort(out), io[f"status_{st}"])
+    if s.lcm.status_channel:
+        for st, out in (("dcm", "desired_dcm"), ("cop", "desired_cop"),
+                        ("cmp", "desired_cmp"), ("hdot", "desired_hdot"),
+                        ("footsteps", "footsteps"), ("mpc_status", "mpc_status"),
+                        ("wbc_status", "wbc_status")):
+            b.Connect(ctl.GetOutputPort(out), io[f"status_{st}"])
     systems = io["systems"]
     lp = opt.log_period if log_period is None else log_period
     loggers = {"state_utime": LogVectorOutput(io["state_utime"], b, lp)}
@@ -116,36 +94,30 @@ def build_hardware(scenario, lcm=DEFAULT_LCM_URL,
     parts = dict(scenario=s, notes=notes, plan=plan, height=height, plant=plant, lcm=lcm,
                  controller_diagram=ctl, io=io, decoder=systems["decoder"],
                  encoder=systems["command_encoder"], subscriber=systems["subscriber"],
-                 loggers=loggers, watchdog_timeout=watchdog_timeout)
+                 loggers=loggers)
     parts.update(cparts)
     return diagram, parts
 
 
-def build_robot_sim(scenario, lcm=DEFAULT_LCM_URL,
-                    command_timeout: float = COMMAND_TIMEOUT, faults=None,
+def build_robot_sim(scenario, lcm=None, faults=None, on_send=None,
                     add_interface_system: bool = True, log_period: float | None = None,
                     log: bool = True):
     """The simulated humanoid (as in build_humanoid: SAP at ``sim.plant_period``, ground,
     the scenario's push) behind the LCM robot driver. ``faults``:
-    :class:`drake_dcm.lcm_io.faults.StreamFaults` on the ROBOT_STATE stream.
-    ``log`` False: no probe and no plant-side loggers (:func:`robot_sim_log` needs
+    :class:`drake_dcm.lcm_io.faults.StreamFaults` on the ROBOT_STATE stream; ``on_send``:
+    called with the utime of every state sent. ``log`` False: no probe and no
+    plant-side loggers (:func:`drake_dcm.evaluation.robot_sim_log.robot_sim_log` needs
     them), only the driver's (command timeout, mode, latency), which the counters use.
-    Returns (diagram, parts); set the standing start with :func:`set_standing_start`."""
+    Returns (diagram, parts)."""
     s, notes = humanoid_scenario(scenario)
     opt = s.humanoid
     plan = FootstepPlan.from_scenario(s)
     height = HeightPlan.from_scenario(s, plan)
-    lcm = _lcm(lcm)
-    if faults is None:
-        from drake_dcm.lcm_io.faults import StreamFaults
-        faults = StreamFaults()     # no faults; the publisher records send times
+    lcm = as_drake_lcm(s.lcm.url if lcm is None else lcm)
     b = DiagramBuilder()
     plant, scene_graph = add_humanoid_plant(b, s)
-    drv = add_robot_lcm_driver(b, plant, lcm, state_channel=STATE_CHANNEL,
-                               command_channel=COMMAND_CHANNEL, timeout=command_timeout,
-                               publish_period=PUBLISH_PERIOD,
-                               add_interface_system=add_interface_system,
-                               state_faults=faults)
+    drv = add_robot_lcm_driver(b, plant, lcm, s.lcm, add_interface_system=add_interface_system,
+                               state_faults=faults, on_send=on_send)
     state = plant.get_state_output_port()
     b.Connect(state, drv["plant_state"])
     b.Connect(drv["actuation"], plant.get_actuation_input_port())
@@ -156,11 +128,8 @@ def build_robot_sim(scenario, lcm=DEFAULT_LCM_URL,
     b.Connect(p2f.get_output_port(), plant.get_applied_spatial_force_input_port())
     lp = opt.log_period if log_period is None else log_period
     cdec = drv["systems"]["command_decoder"]
-    loggers = {
-        "command_timed_out": LogVectorOutput(drv["command_timed_out"], b, lp),
-        "command_mode": LogVectorOutput(drv["command_mode"], b, lp),
-        "command_latency": LogVectorOutput(cdec.GetOutputPort("command_latency"), b, lp),
-    }
+    loggers = {name: LogVectorOutput(drv[name], b, lp)
+               for name in ("command_timed_out", "command_mode", "command_latency")}
     probe = None
     if log:
         probe = b.AddNamedSystem("probe", HumanoidProbe(plant))
@@ -178,32 +147,7 @@ def build_robot_sim(scenario, lcm=DEFAULT_LCM_URL,
     diagram.set_name("robot_sim")
     parts = dict(scenario=s, notes=notes, plan=plan, height=height, plant=plant,
                  scene_graph=scene_graph, lcm=lcm, driver=drv, command_decoder=cdec,
+                 state_encoder=drv["systems"]["state_encoder"],
                  state_publisher=drv["systems"]["state_publisher"], push=push, probe=probe,
                  loggers=loggers)
     return diagram, parts
-
-
-def set_standing_start(parts, root_context):
-    """The standing start of run_humanoid: nominal stance at the scenario's CoM height."""
-    plant = parts["plant"]
-    pctx = plant.GetMyMutableContextFromRoot(root_context)
-    robot.standing_posture(plant, pctx, com_height=parts["scenario"].height.com_height)
-    return pctx
-
-
-def robot_sim_log(parts, root_context, fell_at=None) -> dict:
-    """The robot-side log in the keys of :func:`drake_dcm.evaluation.plots.plot_run` (plus q, v,
-    tau, command_timed_out, command_latency); MPC keys empty (the robot does not know
-    them: use the CONTROLLER_STATUS messages, ``drake-dcm plot-log``)."""
-    L = {k: lg.FindLog(root_context) for k, lg in parts["loggers"].items()}
-    plan, height, plant = parts["plan"], parts["height"], parts["plant"]
-    log = probe_log(plan, height, plant, L)
-    return dict(
-        **log, hdot=log["hdot_measured"][:, :2],
-        footsteps_final=log["footsteps_planned"].copy(), mpc_t=np.zeros(0),
-        mpc_solve_s=np.zeros(0),
-        command_timed_out=L["command_timed_out"].data()[0],
-        command_mode=L["command_mode"].data()[0],
-        command_latency=L["command_latency"].data()[0],
-        fell=np.array(fell_at is not None),
-        fell_at=np.array(np.nan if fell_at is None else fell_at))

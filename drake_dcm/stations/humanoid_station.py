@@ -14,30 +14,26 @@
                         ▼
   PushDisturbance ─▶ PushToSpatialForce ─▶ MultibodyPlant (1 ms, SAP) ◀── ground
 
-``build_humanoid(scenario, meshcat=None)`` returns (diagram, parts);
-``run_humanoid(scenario, meshcat=None, html=None)`` simulates to the end of
-the plan plus the settle time, stops at a fall (pelvis below
-:data:`FALL_PELVIS_HEIGHT` or torso tilt above :data:`FALL_TILT_DEG`) and
-returns the log (the LIPM log keys of :mod:`drake_dcm.evaluation.results` plus q, v,
-tau, angular_momentum (3), wbc_solve_s, ...). ``run_humanoid_verdict(scenario)``
-is the lean (no probe, no loggers) ``(recovered, fell_at)`` of one run, for
-``drake-dcm sweep --model humanoid``. ``run_humanoid_cli`` is the
-``drake-dcm simulate --model humanoid`` back end.
+This module only builds the diagram: ``build_humanoid(scenario, meshcat=None)``
+returns (diagram, parts); :mod:`drake_dcm.simulation.humanoid` runs it (fall
+monitor, early capture) and :mod:`drake_dcm.evaluation.humanoid_log` /
+:mod:`drake_dcm.evaluation.humanoid_metrics` make its log and verdict.
 
-Rates: plant 1 kHz (``sim.plant_period``), whole-body QP and swing-foot latch
-:data:`WBC_PERIOD` (500 Hz), MPC ``mpc.period``. A limited contact surface
+Rates: plant ``sim.plant_period`` (1 kHz), whole-body QP and swing-foot latch
+``humanoid.wbc_period`` (500 Hz), MPC ``mpc.period``. A limited contact surface
 (``gait.contact_size``) is respected by the WBC: its contact forces act at the
 corners of the patch centred under each sole, so the measured CoP stays in the
 patch (reported as ``measured_cop_outside_patch_m``) and the CMP offset the
-MPC plans beyond it must come from the upper body (centroidal Hdot). The
+MPC plans beyond it must come from the upper body (centroidal Hdot, eq. 7). The
 posture reference follows the CoM height plan (deep knee bend in paper_fig2).
 
-Humanoid-specific values that the scenario does not carry are module constants:
-:data:`GROUND_FRICTION` (mu 0.8), :data:`HUMANOID_MAX_COM_HEIGHT` (the model's
-legs are 0.88 m from hip to sole: a standing CoM above 0.82 m needs straight
-knees, so a scenario asking for more is run at this height; the summary says so).
-Only the 8 sole-corner spheres of the model have collision geometry, so no other
-body can touch the ground: a fall is detected from the pelvis height and tilt.
+The humanoid's settings are ``scenario.humanoid`` (:mod:`drake_dcm.config.humanoid`):
+ground friction, the highest CoM height the model stands at with bent knees (its
+legs are 0.88 m from hip to sole; a scenario asking for more is run at
+``humanoid.max_com_height``, and the summary says so), the controller, the log's
+contact thresholds and the verdict. Only the 8 sole-corner spheres of the model
+have collision geometry, so no other body can touch the ground: a fall is detected
+from the pelvis height and tilt (``humanoid.verdict``).
 """
 from __future__ import annotations
 
@@ -56,6 +52,10 @@ from drake_dcm.systems.push_to_spatial_force import PushToSpatialForce
 from drake_dcm.config.humanoid import humanoid_scenario
 from drake_dcm.stations.walking_controller import add_walking_controller
 
+# the viewer's frame period [s]: smooth playback at a small recording size; it does not
+# change the simulation
+_MESHCAT_PERIOD = 1 / 32
+
 
 def add_humanoid_plant(b, s: Scenario):
     """The simulated robot: the humanoid on a ground, discrete (the scenario's plant
@@ -64,7 +64,7 @@ def add_humanoid_plant(b, s: Scenario):
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
     plant.set_contact_model(ContactModel.kPoint)
     robot.add_humanoid(plant)
-    robot.add_ground(plant, mu=s.humanoid.ground_friction)
+    robot.add_ground(plant, mu=s.humanoid.ground_friction, scene_graph=scene_graph)
     plant.Finalize()
     plant.set_name("plant")
     return plant, scene_graph
@@ -85,8 +85,10 @@ def build_humanoid(s: Scenario, meshcat=None, mpc_factory=None, lean: bool = Fal
     wbc = cparts["wbc"]
     push = b.AddNamedSystem("push", PushDisturbance(s.push.force, s.push.start, s.push.duration))
     p2f = b.AddNamedSystem("push_wrench", PushToSpatialForce(plant, plant.GetBodyByName(robot.TORSO_BODY)))
+    sensing = opt.sensing
     probe = None if lean else b.AddNamedSystem(
-        "probe", HumanoidProbe(plant, wbc.contact_points()))
+        "probe", HumanoidProbe(plant, wbc.contact_points(), contact_force=sensing.log_contact_force,
+                               cop_force=sensing.log_cop_force))
 
     state = plant.get_state_output_port()
     b.Connect(state, ctl.GetInputPort("plant_state"))
@@ -102,8 +104,8 @@ def build_humanoid(s: Scenario, meshcat=None, mpc_factory=None, lean: bool = Fal
     visualizer = None
     if meshcat is not None:
         from pydrake.geometry import MeshcatVisualizer, MeshcatVisualizerParams
-        visualizer = MeshcatVisualizer.AddToBuilder(b, scene_graph, meshcat,
-                                                    MeshcatVisualizerParams(publish_period=1 / 32))
+        visualizer = MeshcatVisualizer.AddToBuilder(
+            b, scene_graph, meshcat, MeshcatVisualizerParams(publish_period=_MESHCAT_PERIOD))
 
     loggers = {} if lean else _add_loggers(b, opt, s, state, probe, ctl, push)
     diagram = b.Build()

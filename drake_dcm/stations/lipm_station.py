@@ -1,10 +1,16 @@
 """The closed loop on the reduced model: DcmMpcController -> LipmPlant <- PushDisturbance.
 
+::
+
+    PushDisturbance ─force─▶ LipmPlant ─com_state─▶ DcmMpcController
+                               ▲   ▲                  │ desired_cop, desired_hdot,
+                               │   └──────────────────┘ footsteps
+                               └ (block mode: the push is a plant parameter)
+
 ``build_lipm(scenario)`` wires the diagram and its loggers; the runs are in
 :mod:`drake_dcm.simulation.lipm`.
 """
 from __future__ import annotations
-
 
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
@@ -19,14 +25,16 @@ from drake_dcm.mpc.tick import MpcTick
 
 
 def build_lipm(s: Scenario, mpc_factory=None, log: bool = True, block: int = 1,
-               plan: FootstepPlan | None = None):
+               plan: FootstepPlan | None = None, memoise: bool = False):
     """``block`` > 1: the plant in block mode (see :class:`LipmPlant`), with the push
     as its parameter and no PushDisturbance (parts["push"] is None); no loggers.
-    ``plan``: the scenario's FootstepPlan, where the caller has it already."""
+    ``plan``: the scenario's FootstepPlan, where the caller has it already.
+    ``mpc_factory``, ``memoise``: see :class:`~drake_dcm.mpc.tick.MpcTick`."""
     plan = FootstepPlan.from_scenario(s) if plan is None else plan
     height = HeightPlan.from_scenario(s, plan)
     b = DiagramBuilder()
-    ctrl = b.AddNamedSystem("mpc", DcmMpcController(MpcTick(s, plan, height, mpc_factory)))
+    tick = MpcTick(s, plan, height, mpc_factory, memoise=memoise)
+    ctrl = b.AddNamedSystem("mpc", DcmMpcController(tick))
     plant = b.AddNamedSystem("lipm", LipmPlant(s, plan, height, block=block))
     b.Connect(plant.GetOutputPort("com_state"), ctrl.GetInputPort("com_state"))
     for name in ("desired_cop", "desired_hdot"):

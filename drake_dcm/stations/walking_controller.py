@@ -2,7 +2,7 @@
 
 ::
 
-  plant_state ─▶ CentroidalStateEstimator ─com_state─▶ HumanoidMpcController
+  plant_state ─▶ CentroidalStateEstimator ─com_state─▶ DcmMpcController (pin_landed_feet)
                         │ sole_positions                │ desired_dcm, desired_cmp,
                         ▼                               │ desired_hdot, desired_h, footsteps
                  SwingFootTrajectory ◀─footsteps────────┤
@@ -27,7 +27,9 @@ Ports of the subdiagram
   input   ``plant_state``          (nq + nv) the robot's [q, v], plant order.
   outputs ``joint_torques``        (nu) WBC efforts, actuator order.
           ``contact_forces``       (24) WBC corner forces (world).
-          ``wbc_status``           (3) [solve_ok, solve_time_s, failures].
+          ``wbc_status``           (5) the WholeBodyController's ``status``:
+                                   [solve_ok, solve_time_s, failures, solve_cpu_time_s,
+                                   iterations].
           ``desired_dcm`` (3), ``desired_com`` (3), ``desired_cop`` (2),
           ``desired_cmp`` (2), ``desired_hdot`` (2), ``desired_h`` (2),
           ``footsteps`` (3 n_steps),
@@ -45,7 +47,6 @@ from pydrake.systems.primitives import MatrixGain, PassThrough
 
 from drake_dcm.systems.centroidal_estimator import CentroidalStateEstimator
 from drake_dcm.systems.dcm_tracking_law import DcmTrackingLaw
-from drake_dcm.systems.humanoid_mpc_controller import HumanoidMpcController
 from drake_dcm.systems.dcm_mpc_controller import DcmMpcController
 from drake_dcm.systems.swing_foot_trajectory import SwingFootTrajectory
 from drake_dcm.systems.whole_body_controller import WholeBodyController
@@ -93,10 +94,10 @@ def add_walking_controller(builder, scenario, plant, plan, height, mpc_factory=N
     b = DiagramBuilder()
     x_in = b.AddNamedSystem("plant_state", PassThrough(plant.num_positions()
                                                        + plant.num_velocities()))
-    est = b.AddNamedSystem("estimator", CentroidalStateEstimator(plant))
+    est = b.AddNamedSystem("estimator", CentroidalStateEstimator(
+        plant, contact_height_threshold=opt.sensing.contact_height))
     tick = MpcTick(s, plan, height, mpc_factory)
-    mpc = b.AddNamedSystem("mpc", HumanoidMpcController(tick) if opt.pin_landed_feet
-                           else DcmMpcController(tick))
+    mpc = b.AddNamedSystem("mpc", DcmMpcController(tick, pin_landed_feet=opt.pin_landed_feet))
     swing = b.AddNamedSystem("swing_foot", SwingFootTrajectory(
         plan, ground=s.height.ground, apex=opt.swing.apex, period=opt.wbc_period,
         touchdown_depth=opt.swing.touchdown_depth, retarget_until=opt.swing.retarget_until))

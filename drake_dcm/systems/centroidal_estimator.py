@@ -1,40 +1,59 @@
-"""CentroidalStateEstimator: CoM, centroidal momentum and kinematic contact state.
-
-A stateless LeafSystem computing, from the full multibody state, the quantities
-the DCM controller and the whole-body controller reason about.
-
-Input ports
-  ``plant_state``  (nq + nv)  q, v of the MultibodyPlant (floating base first).
-
-Output ports
-  ``com_state``                    (6) CoM position and velocity, world frame.
-  ``centroidal_angular_momentum``  (3) angular momentum about the CoM, world frame.
-  ``dcm``                          (3) xi = c + cdot / omega, omega = sqrt(g / z_c)
-                                       (z_c: CoM height above the ground z = 0).
-  ``contact_state``                (2) 1.0 / 0.0: left / right foot in contact; a
-                                       foot is in contact when its lowest sole corner
-                                       is below ``contact_height_threshold``.
-  ``pelvis_pose``                  (7) pelvis position (3) and quaternion wxyz (4).
-  ``sole_positions``               (6) left, right sole-centre positions, world.
-"""
+"""CentroidalStateEstimator: CoM, centroidal momentum and kinematic contact state."""
 from __future__ import annotations
 
 import numpy as np
-from pydrake.systems.framework import BasicVector, LeafSystem
+from pydrake.common.value import AbstractValue
+from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from drake_dcm import robot
 
+# the DCM's omega needs a gravity: a plant built without one still gets Earth's
 GRAVITY = 9.81
+# the CoM height omega is computed with is at least this [m] (omega stays finite for a
+# CoM at or below the ground)
+_MIN_COM_HEIGHT = 1e-3
+
+_OUTPUTS = (("com_state", 6), ("centroidal_angular_momentum", 3), ("dcm", 3),
+            ("contact_state", 2), ("pelvis_pose", 7), ("sole_positions", 6))
 
 
 class CentroidalStateEstimator(LeafSystem):
-    """See the module docstring for ports.
+    """The quantities the DCM controller and the whole-body controller reason about,
+    from the full multibody state; stateless.
+
+    .. pydrake_system::
+
+        name: CentroidalStateEstimator
+        input_ports:
+        - plant_state
+        output_ports:
+        - com_state
+        - centroidal_angular_momentum
+        - dcm
+        - contact_state
+        - pelvis_pose
+        - sole_positions
+
+    Input ``plant_state`` (nq + nv): q, v of the MultibodyPlant (floating base first).
+    Outputs (world frame)
+      ``com_state`` (6): CoM position c and velocity cdot.
+      ``centroidal_angular_momentum`` (3): L about the CoM.
+      ``dcm`` (3): the paper's eq. 2, ``xi = c + cdot / omega`` with the LIPM's
+      ``omega = sqrt(g / (z_c - ground_height))`` at the current CoM height.
+      ``contact_state`` (2): 1.0 / 0.0, the left / right foot in contact, i.e. its
+      lowest sole corner below ``contact_height_threshold`` above the ground.
+      ``pelvis_pose`` (7): position (3) and quaternion wxyz (4).
+      ``sole_positions`` (6): left, right sole-centre positions.
+
+    The six outputs come from one cache entry (one kinematics evaluation per state);
+    the plant context it sets is a scratch workspace, written from the input at each
+    evaluation.
 
     Args:
-      plant: a finalized MultibodyPlant holding the humanoid (an internal
-        context is used; the plant is not modified).
+      plant: a finalized MultibodyPlant holding the humanoid (the plant is not
+        modified).
       contact_height_threshold: sole-corner height [m] below which a foot
-        counts as in contact (default 5 mm).
+        counts as in contact (``humanoid.sensing.contact_height``).
       ground_height: z of the ground plane [m].
     """
 
@@ -52,63 +71,29 @@ class CentroidalStateEstimator(LeafSystem):
         nx = plant.num_positions() + plant.num_velocities()
         self._state_port = self.DeclareVectorInputPort("plant_state", nx)
         # functions of the plant state only: not recomputed when just the time changes
-        x_only = {self._state_port.ticket()}
-        for name, size, calc in (("com_state", 6, self._calc_com),
-                                 ("centroidal_angular_momentum", 3, self._calc_h),
-                                 ("dcm", 3, self._calc_dcm),
-                                 ("contact_state", 2, self._calc_contact),
-                                 ("pelvis_pose", 7, self._calc_pelvis),
-                                 ("sole_positions", 6, self._calc_soles)):
-            self.DeclareVectorOutputPort(name, size, calc, prerequisites_of_calc=x_only)
-        self._cached_x = None
+        self._entry = self.DeclareCacheEntry(
+            "centroidal quantities", ValueProducer(
+                allocate=lambda: AbstractValue.Make(()),
+                calc=lambda c, v: v.set_value(self.quantities(self._state_port.Eval(c)))),
+            prerequisites_of_calc={self._state_port.ticket()})
+        for i, (name, size) in enumerate(_OUTPUTS):
+            self.DeclareVectorOutputPort(
+                name, size, lambda c, o, i=i: o.SetFromVector(self._entry.Eval(c)[i]),
+                prerequisites_of_calc={self._entry.ticket()})
 
-    # -- helpers -------------------------------------------------------------
-    def _update(self, context):
-        # the six outputs share one plant context, set when the state changes
-        x = self._state_port.Eval(context)
-        key = x.tobytes()
-        if key != self._cached_x:
-            self._plant.SetPositionsAndVelocities(self._ctx, x)
-            self._cached_x = key
-        return self._ctx
-
-    def com(self, ctx):
-        p = self._plant
-        return (p.CalcCenterOfMassPositionInWorld(ctx),
-                p.CalcCenterOfMassTranslationalVelocityInWorld(ctx))
-
-    # -- outputs -------------------------------------------------------------
-    def _calc_com(self, context, output: BasicVector):
-        c, cd = self.com(self._update(context))
-        output.SetFromVector(np.concatenate([c, cd]))
-
-    def _calc_h(self, context, output):
-        ctx = self._update(context)
-        c = self._plant.CalcCenterOfMassPositionInWorld(ctx)
-        L = self._plant.CalcSpatialMomentumInWorldAboutPoint(ctx, c).rotational()
-        output.SetFromVector(np.asarray(L))
-
-    def _calc_dcm(self, context, output):
-        c, cd = self.com(self._update(context))
-        omega = np.sqrt(self._g / max(c[2] - self._ground, 1e-3))
-        output.SetFromVector(c + cd / omega)
-
-    def _calc_contact(self, context, output):
-        ctx = self._update(context)
-        out = np.zeros(2)
+    def quantities(self, x) -> tuple:
+        """The six outputs (in port order) for the plant state ``x``."""
+        p, ctx = self._plant, self._ctx
+        p.SetPositionsAndVelocities(ctx, x)
+        c = p.CalcCenterOfMassPositionInWorld(ctx)
+        cd = p.CalcCenterOfMassTranslationalVelocityInWorld(ctx)
+        L = np.asarray(p.CalcSpatialMomentumInWorldAboutPoint(ctx, c).rotational())
+        omega = np.sqrt(self._g / max(c[2] - self._ground, _MIN_COM_HEIGHT))
+        contact = np.zeros(2)
         for i, frame in enumerate(self._feet):
-            p = self._plant.CalcPointsPositions(ctx, frame, self._corners,
-                                                self._plant.world_frame())
-            out[i] = 1.0 if np.min(p[2]) - self._ground < self._threshold else 0.0
-        output.SetFromVector(out)
-
-    def _calc_pelvis(self, context, output):
-        ctx = self._update(context)
-        X = self._plant.EvalBodyPoseInWorld(ctx, self._pelvis)
-        output.SetFromVector(np.concatenate([X.translation(),
-                                             X.rotation().ToQuaternion().wxyz()]))
-
-    def _calc_soles(self, context, output):
-        ctx = self._update(context)
-        output.SetFromVector(np.concatenate(
-            [f.CalcPoseInWorld(ctx).translation() for f in self._feet]))
+            pts = p.CalcPointsPositions(ctx, frame, self._corners, p.world_frame())
+            contact[i] = 1.0 if np.min(pts[2]) - self._ground < self._threshold else 0.0
+        X = p.EvalBodyPoseInWorld(ctx, self._pelvis)
+        pelvis = np.concatenate([X.translation(), X.rotation().ToQuaternion().wxyz()])
+        soles = np.concatenate([f.CalcPoseInWorld(ctx).translation() for f in self._feet])
+        return (np.concatenate([c, cd]), L, c + cd / omega, contact, pelvis, soles)

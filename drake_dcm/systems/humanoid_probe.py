@@ -7,22 +7,65 @@ from pydrake.systems.framework import LeafSystem
 
 from drake_dcm import robot
 
+#: size of the ``probe`` output (layout: :class:`HumanoidProbe`)
+PROBE_SIZE = 31
+
 
 class HumanoidProbe(LeafSystem):
     """Measured quantities for the log, from the plant state and contact results.
 
-    Inputs ``plant_state``, ``contact_results`` (abstract), ``push_force`` (3).
-    Output ``probe`` (:data:`PROBE_SIZE`): com (3), com_vel (3), centroidal L (3),
-    cop (2), cmp (2), hdot (3: contact + push wrench about the CoM = dL/dt),
-    left sole (3), right sole (3), left/right in contact (2), total normal
-    force (1), pelvis z (1), torso tilt (1), pelvis tilt (1) [rad], the WBC's
-    commanded Hdot (3: its QP corner forces ``qp_contact_forces`` about the CoM).
+    .. pydrake_system::
+
+        name: HumanoidProbe
+        input_ports:
+        - plant_state
+        - contact_results
+        - push_force
+        - qp_contact_forces
+        output_ports:
+        - probe
+
+    Inputs ``plant_state`` (nq + nv), ``contact_results`` (abstract ContactResults of
+    the plant's point contacts), ``push_force`` (3, world, applied at the torso's
+    CoM), ``qp_contact_forces`` (24, the WholeBodyController's corner forces).
+    Output ``probe`` (:data:`PROBE_SIZE`):
+
+    ====== ===================================================================
+    0:3    CoM c
+    3:6    CoM velocity
+    6:9    centroidal angular momentum L (about the CoM)
+    9:11   CoP: ``sum f_z p_xy / sum f_z`` of the contact forces
+    11:13  CMP: where the line through the CoM along the contact force F meets the
+           ground z = 0 (the paper's definition with eq. 6), ``c_xy - F_xy c_z / F_z``
+    13:16  measured Hdot: moment of the contact forces and the push about the CoM
+    16:19  left sole position
+    19:22  right sole position
+    22:24  left / right foot in contact (normal force above ``contact_force``)
+    24     total normal force
+    25     pelvis height
+    26     torso tilt from vertical [rad]
+    27     pelvis tilt from vertical [rad]
+    28:31  the WBC's commanded Hdot: its QP corner forces about the CoM
+    ====== ===================================================================
+
+    With less than ``cop_force`` of total normal force (flight) the CoP and the CMP
+    are the CoM's ground point. The plant context is a scratch workspace, written
+    from the inputs at each evaluation.
+
+    Args:
+      plant: the finalized MultibodyPlant of the humanoid.
+      qp_corners: 3x4 contact points of the WBC's forces in a sole frame (None:
+        the sole corners).
+      contact_force: ``humanoid.sensing.log_contact_force`` [N].
+      cop_force: ``humanoid.sensing.log_cop_force`` [N].
     """
 
-    def __init__(self, plant, qp_corners=None):
+    def __init__(self, plant, qp_corners=None, contact_force: float = 5.0,
+                 cop_force: float = 1.0):
         super().__init__()
         self._plant = plant
         self._ctx = plant.CreateDefaultContext()
+        self._contact_force, self._cop_force = float(contact_force), float(cop_force)
         self._feet = robot.foot_frames(plant)
         self._foot_bodies = [plant.GetBodyByName(n).index() for n in robot.FOOT_BODIES]
         self._pelvis = plant.GetBodyByName(robot.PELVIS_BODY)
@@ -63,7 +106,7 @@ class HumanoidProbe(LeafSystem):
         fpush = np.asarray(self._push.Eval(context))
         ptorso = self._torso.EvalPoseInWorld(ctx).multiply(self._torso.default_com())
         M += _cross(ptorso - c, fpush)
-        if F[2] > 1.0:
+        if F[2] > self._cop_force:
             cop = mz / F[2]
             cmp = c[:2] - F[:2] / F[2] * c[2]
         else:
@@ -73,7 +116,7 @@ class HumanoidProbe(LeafSystem):
         Rt = self._torso.EvalPoseInWorld(ctx).rotation().matrix()
         tilt = lambda R: float(np.arccos(np.clip(R[2, 2], -1.0, 1.0)))  # noqa: E731
         out = np.concatenate([c, cd, L, cop, cmp, M, soles[0], soles[1],
-                              (fz_foot > 5.0).astype(float), [F[2]],
+                              (fz_foot > self._contact_force).astype(float), [F[2]],
                               [self._pelvis.EvalPoseInWorld(ctx).translation()[2]],
                               [tilt(Rt)], [tilt(Rp)]])
         # the WBC's commanded centroidal Hdot (its QP corner forces about the CoM)
@@ -83,9 +126,6 @@ class HumanoidProbe(LeafSystem):
             pts = p.CalcPointsPositions(ctx, fr, self._corners, p.world_frame()).T
             hq += _cross(pts - c, fq[i]).sum(axis=0)
         output.SetFromVector(np.concatenate([out, hq]))
-
-
-PROBE_SIZE = 31
 
 
 def _cross(a, b):

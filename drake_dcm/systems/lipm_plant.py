@@ -54,6 +54,31 @@ NFIX = 14
 
 
 class LipmPlant(LeafSystem):
+    """The reduced-model robot (see the module docstring), its state in the Context.
+
+    .. pydrake_system::
+
+        name: LipmPlant
+        input_ports:
+        - desired_cop
+        - desired_hdot
+        - footsteps
+        - external_force
+        output_ports:
+        - com_state
+        - cop
+        - cmp
+        - hdot
+        - angular_momentum
+        - feet
+        - fallen
+
+    Discrete state: the CoM position and velocity, the upper-body momentum, the CoP,
+    CMP and Hdot applied over the last step, the fall flag and time, the footholds and
+    which of them are placed; in block mode also the command of the last event, and the
+    push force as a numeric parameter. The support polygon of a phase and footholds,
+    and the pendulum's constants, are caches (functions of the state and the plan)."""
+
     def __init__(self, s: Scenario, plan: FootstepPlan, height: HeightPlan, com0=None,
                  block: int = 1):
         super().__init__()

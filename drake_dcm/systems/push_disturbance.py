@@ -28,6 +28,15 @@ def force3(force) -> np.ndarray:
 
 
 class PushDisturbance(LeafSystem):
+    """The push (see the module docstring); the force is a numeric parameter.
+
+    .. pydrake_system::
+
+        name: PushDisturbance
+        output_ports:
+        - force
+    """
+
     def __init__(self, force, start: float, duration: float):
         super().__init__()
         if start < 0 or duration < 0:

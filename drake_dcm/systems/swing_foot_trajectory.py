@@ -9,28 +9,14 @@ For a foot in swing (single support of the footstep it is placed on, between
 with s = (t - liftoff) / ssp, q the quintic smoothstep (zero velocity and
 acceleration at both ends), p0 the sole position latched at lift-off and p1
 the CURRENT adjusted footstep from the MPC: when the MPC moves a footstep the
-end point moves with it (re-targeted every evaluation). The bump peaks at
-s = 0.4 (C = 1 / (0.4^2 0.6^3)), where it equals ``apex``, and has zero velocity
-at both ends. It lifts first: at a quarter of the swing the foot is at 0.76 apex
-(the symmetric 64 s^3 (1 - s)^3 gave 0.42), because a trailing leg that is almost
-straight at lift-off lowers its foot while the hip swings it forward; with the
-symmetric bump the foot dragged 2-6 mm above the ground and stubbed (paper_fig2
-unpushed and paper_comparison over LCM, README). A
-stance foot gets its measured sole position (or, without the optional
+end point moves with it (re-targeted every evaluation, until the phase
+``retarget_until``). The bump peaks at s = 0.4 (C = 1 / (0.4^2 0.6^3)), where it
+equals ``apex``, and has zero velocity at both ends. It lifts first (at a quarter
+of the swing the foot is at 0.76 apex, against 0.42 for the symmetric
+64 s^3 (1 - s)^3): a trailing leg that is almost straight at lift-off lowers its
+foot while the hip swings it forward, and a late lift keeps that foot at the
+ground. A stance foot gets its measured sole position (or, without the optional
 ``feet_measured`` input, its foothold) and zero velocity.
-
-Input ports
-  ``footsteps``       (3 n) adjusted footstep plan [x, y, z] per footstep (the MPC's).
-  ``feet_measured``   (6) optional: left, right sole-centre positions, world. If
-                      connected, the lift-off position is the measured one;
-                      otherwise the foothold the foot stands on.
-Output ports
-  ``swing_foot_target``  (12) left pos (3), vel (3), right pos (3), vel (3), world.
-  ``contact_schedule``   (2) 1.0 when the left / right foot is a stance foot.
-
-Discrete state (updated every ``period``): the two lift-off positions (6),
-tracking each foot while it is in stance and frozen while it swings, and the
-swing end point (3), frozen after the phase ``retarget_until``.
 """
 from __future__ import annotations
 
@@ -42,7 +28,9 @@ from drake_dcm.model.gait import FootstepPlan
 from drake_dcm.model.height import smoothstep5
 
 
-BUMP_PEAK = 0.4                              # swing phase of the apex
+# the swing phase of the apex: where s^2 (1 - s)^3 is largest (2/5), a property of the
+# bump's polynomial, not a free parameter
+BUMP_PEAK = 0.4
 _C = 1.0 / (BUMP_PEAK**2 * (1.0 - BUMP_PEAK)**3)
 
 
@@ -65,7 +53,32 @@ def swing_point(p0, p1, s, T, apex):
 
 
 class SwingFootTrajectory(LeafSystem):
-    """See the module docstring for ports.
+    """Swing-foot targets (the path of the module docstring) and the contact schedule
+    of the footstep plan.
+
+    .. pydrake_system::
+
+        name: SwingFootTrajectory
+        input_ports:
+        - footsteps
+        - feet_measured (optional)
+        output_ports:
+        - swing_foot_target
+        - contact_schedule
+
+    Input ports
+      ``footsteps``       (3 n) adjusted footstep plan [x, y, z] per footstep (the MPC's).
+      ``feet_measured``   (6) optional: left, right sole-centre positions, world. If
+                          connected, a stance foot's (and so the lift-off) position is
+                          the measured one; otherwise the foothold the foot stands on.
+    Output ports
+      ``swing_foot_target``  (12) left pos (3), vel (3), right pos (3), vel (3), world;
+                             never NaN (a non-finite target holds the latched feet).
+      ``contact_schedule``   (2) 1.0 when the left / right foot is a stance foot.
+
+    Discrete state (updated every ``period``): the two lift-off positions (6),
+    tracking each foot while it is in stance and frozen while it swings, and the
+    swing end point (3), frozen after the phase ``retarget_until``.
 
     Args:
       plan: the :class:`~drake_dcm.model.gait.FootstepPlan` (timing and sides).

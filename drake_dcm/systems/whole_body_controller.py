@@ -32,7 +32,9 @@ Costs (weighted least squares, see :class:`WbcParams`)
   * linear momentum rate: ``sum f / m + g = a_com_cmd``, with
     ``a_com_cmd = desired_com_acc + kp_com (desired_com - c) + kd_com (desired_com_vel - cdot)``;
   * centroidal angular-momentum rate about the CoM (world), tracking the
-    planned momentum:
+    planned momentum: the whole-body side of the paper's eq. 7, where the MPC's
+    Hdot moves the CMP off the CoP by ``[Hdot_y, -Hdot_x] / (m (g + zdd))``; the
+    contact wrench about the CoM is made that Hdot:
     ``sum (p_i - c) x f_i = Hdot_cmd = desired_hdot + k_ang_momentum (desired_h - L)``,
     ``L`` the measured centroidal angular momentum. The MPC plans H_x, H_y only:
     the controller subdiagram feeds ``desired_h = (H_x, H_y, 0)``, so x, y track
@@ -53,7 +55,8 @@ Input ports (all vector-valued)
   ``plant_state``        (nq + nv) q, v of the MultibodyPlant.
   ``desired_com``        (3) world.
   ``desired_com_vel``    (3) world.
-  ``desired_com_acc``    (3) world feed-forward (e.g. :func:`dcm_tracking_com_acc`).
+  ``desired_com_acc``    (3) world feed-forward (e.g. the
+                         :class:`~drake_dcm.systems.dcm_tracking_law.DcmTrackingLaw`'s).
   ``desired_hdot``       (3) centroidal angular-momentum rate about the CoM, world
                          [N m] (feed-forward of the momentum-rate task).
   ``desired_h``          (3) planned centroidal angular momentum about the CoM,
@@ -68,7 +71,24 @@ Input ports (all vector-valued)
 Output ports (held in discrete state, updated every ``params.period``)
   ``joint_torques``    (nu) actuator efforts, actuator order.
   ``contact_forces``   (24) QP corner forces (world), left 0..3 then right 0..3.
-  ``status``           (3) [solve_ok (1/0), solve_time_s, failure_count].
+  ``status``           (:data:`STATUS_SIZE`) [solve_ok (1/0), solve_time_s,
+                       failure_count, solve_cpu_time_s, iterations]: wall-clock and
+                       thread CPU time of the last tick's solve, OSQP iterations.
+
+State (all in the Context, so that a cloned Context branches the run exactly)
+  * the outputs above (one discrete group);
+  * the warm start (a second discrete group, :class:`WbcWarmStart`): the last
+    successful solution and, per contact mode, the dual of its last successful
+    solve. Every solve starts from them (primal: the last solution, dual: the
+    mode's) with OSQP's step ``params.rho``, which OSQP adapts within that solve
+    only: OSQP adapts rho every ``adaptive_rho_interval`` iterations, more than most
+    warm-started solves take, so a rho carried over would keep a value adapted once
+    at a poor start.
+
+The OSQP workspaces (one per contact mode: sparsity pattern, KKT factorisation), the
+internal plant context and the QP's matrices are caches and scratch space: a solve
+writes the workspace's data, rho and iterates from its inputs and the warm start, so
+its result depends only on the Context.
 
 On a failed QP or a non-finite input/solution the controller counts a failure
 and outputs gravity compensation with joint damping
@@ -77,7 +97,6 @@ limits); a non-finite plant state gives zero torques. No NaN ever leaves.
 """
 from __future__ import annotations
 
-import collections
 import dataclasses
 import time
 
@@ -88,116 +107,55 @@ from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
 from pydrake.systems.framework import LeafSystem
 
 from drake_dcm import robot
+from drake_dcm.config.wbc import WbcParams
 
 N_CORNERS = 4
 N_FEET = 2
 NF = 3 * N_CORNERS * N_FEET
-
-
-@dataclasses.dataclass
-class WbcParams:
-    """Weights and gains of the whole-body QP (SI units)."""
-    period: float = 1e-3               # discrete update period [s]
-    # centroidal tasks
-    w_com: float = 100.0               # weight of the CoM acceleration residual [(m/s^2)^-2]
-    kp_com: float = 60.0               # CoM position feedback [1/s^2]
-    kd_com: float = 15.0               # CoM velocity feedback [1/s]
-    w_hdot: float = 1e-3               # weight of the angular-momentum-rate residual [(N m)^-2]
-    k_ang_momentum: float = 2.0        # angular-momentum feedback [1/s]:
-                                       # Hdot_cmd = desired_hdot + k (desired_h - L)
-    # swing foot
-    w_swing_pos: float = 100.0
-    w_swing_rot: float = 20.0
-    kp_swing: float = 400.0
-    kd_swing: float = 40.0
-    kp_swing_rot: float = 300.0
-    kd_swing_rot: float = 35.0
-    # upright pelvis and torso
-    w_pelvis: float = 20.0
-    kp_pelvis: float = 200.0
-    kd_pelvis: float = 28.0
-    w_torso: float = 10.0
-    kp_torso: float = 200.0
-    kd_torso: float = 28.0
-    heading: float = 0.0               # yaw of the desired pelvis/torso/swing-foot frames [rad]
-    # posture
-    w_posture: float = 1.0
-    kp_posture: float = 40.0
-    kd_posture: float = 12.0
-    nominal_com_height: float = 0.80   # posture reference = robot.standing_posture(com_height)
-    posture_follows_height: bool = True  # posture reference at the desired CoM height
-                                       # (table of standing postures), else at nominal
-    # contact
-    contact_half_size: tuple | None = None  # (hx, hy) usable contact patch under each
-                                       # sole (a limited surface); None: the whole sole
-    # regularisation
-    w_vdot: float = 1e-4
-    w_force: float = 1e-6
-    w_tau: float = 1e-6
-    # contact
-    min_normal_force: float = 1.0      # per stance corner [N]
-    max_normal_force: float = 3000.0   # per corner [N]
-    stance_damping: float = 0.0        # k_stance: foot-velocity damping in the stance constraint [1/s]
-    joint_limit_horizon: float = 0.05  # s, swing-leg joint limits as acceleration bounds
-                                       # (0: off)
-    swing_knee_min: float = 0.0        # rad, lower bound of the swing knee while its foot
-                                       # target rises (0: off; a row of the joint limits,
-                                       # so it needs joint_limit_horizon > 0; see the
-                                       # module docstring)
-    swing_knee_horizon: float = 0.1    # s, the time that bound gives the knee to reach it
-    # fallback
-    fallback_damping: float = 5.0      # joint damping of the fallback [N m s/rad]
-    # solver
-    eps: float = 1e-5                  # OSQP eps_abs = eps_rel
-    max_iter: int = 4000
-    polish: bool = True                # OSQP solution polishing
-    rho: float = 0.1                   # OSQP initial ADMM step
-    adaptive_rho: bool = True
-    # A fixed rho-adaptation interval: OSQP's default (0) derives it from the measured setup
-    # time, which made the humanoid's results depend on the machine's load.
-    adaptive_rho_interval: int = 25
-    check_termination: int = 0         # OSQP: check every n iterations (0: default 25)
-    scaling: int = 10                  # OSQP Ruiz scaling iterations (computed at setup)
-    backend: str = "osqp"              # "osqp": persistent problem of the ``osqp`` package
-                                       # (values updated per tick, falls back to Drake when
-                                       # the package is missing); "drake": Drake's OsqpSolver
+#: contact modes (left stance, right stance) indexed 2 left + right: flight, right
+#: support, left support, double support
+N_MODES = 4
+#: the ``status`` output: [solve_ok, solve_time_s, failure_count, solve_cpu_time_s,
+#: iterations] (readers of the first three: the LCM controller-status encoder)
+STATUS_SIZE = 5
+# an actuator without an effort limit in the model gets this one [N m]: large enough
+# never to bind, finite so that the QP rows stay well scaled
+_NO_EFFORT_LIMIT = 1e4
+# OSQP takes +-1e30 as "no bound"
+_OSQP_INF = 1e30
 
 
 @dataclasses.dataclass
 class WbcSolution:
-    """One QP result (also the fallback): ``ok`` False means the fallback was used."""
+    """One QP result (also the fallback): ``ok`` False means the fallback was used.
+    ``warm``: the warm start after this solve (the next solve's)."""
     ok: bool
     tau: np.ndarray
     forces: np.ndarray
     vdot: np.ndarray
     solve_time: float
     cpu_time: float = 0.0              # thread CPU time of the solve [s] (not preempted time)
+    iterations: int = 0                # OSQP iterations (0: no QP solved)
+    warm: "WbcWarmStart | None" = None
 
 
-def dcm_tracking_com_acc(com, com_vel, omega, dcm_des, cmp_des, k_dcm,
-                         com_z_des=None, com_zd_des=0.0, com_zdd_des=0.0,
-                         kp_z=100.0, kd_z=20.0):
-    """CoM acceleration from Englsberger et al. 2015 DCM tracking.
+@dataclasses.dataclass
+class WbcWarmStart:
+    """The QP's warm start, as the WholeBodyController keeps it in its Context.
 
-    xi = c + cdot / omega; commanded CMP ``r_cmp = cmp_des + k_dcm (xi - xi_des)``
-    (x, y) and ``cddot_xy = omega^2 (c - r_cmp)_xy``. The vertical channel is a
-    PD: ``cddot_z = com_zdd_des + kp_z (com_z_des - c_z) + kd_z (com_zd_des - cdot_z)``
-    (``com_z_des`` None: current height, i.e. only velocity damping).
-    Returns (com_acc (3), cmp_cmd (3: x, y and cmp_des z)).
-    """
-    c = np.asarray(com, dtype=float)
-    cd = np.asarray(com_vel, dtype=float)
-    xi = c + cd / omega
-    xi_des = np.asarray(dcm_des, dtype=float)
-    r_des = np.asarray(cmp_des, dtype=float)
-    cmp_cmd = np.zeros(3)
-    cmp_cmd[:len(r_des)] = r_des
-    cmp_cmd[:2] = r_des[:2] + k_dcm * (xi[:2] - xi_des[:2])
-    acc = np.zeros(3)
-    acc[:2] = omega ** 2 * (c[:2] - cmp_cmd[:2])
-    z_des = c[2] if com_z_des is None else com_z_des
-    acc[2] = com_zdd_des + kp_z * (z_des - c[2]) + kd_z * (com_zd_des - cd[2])
-    return acc, cmp_cmd
+    ``x`` (ny): the last successful solution [vdot, f] (physical units); ``dual``
+    (N_MODES, m): each contact mode's constraint multipliers from its last
+    successful solve, on the rows of the full problem (zero on the rows the mode
+    does not hold, and before the mode's first solve)."""
+    x: np.ndarray
+    dual: np.ndarray
+
+    def copy(self) -> "WbcWarmStart":
+        return WbcWarmStart(self.x.copy(), self.dual.copy())
+
+
+def _mode_index(mode) -> int:
+    return 2 * int(bool(mode[0])) + int(bool(mode[1]))
 
 
 def _skew(p):
@@ -210,7 +168,7 @@ def _rot_error(R_des: np.ndarray, R: np.ndarray) -> np.ndarray:
     w = np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
     cos = 0.5 * (E[0, 0] + E[1, 1] + E[2, 2] - 1.0)
     sin = 0.5 * float(np.sqrt(w @ w))
-    if sin < 1e-6 and cos > 0.0:
+    if sin < 1e-6 and cos > 0.0:    # small angle: the first-order log map (sin ~ angle)
         return 0.5 * w
     if cos < -0.99:   # near pi: the axis from the symmetric part (rare)
         aa = RotationMatrix(E).ToAngleAxis()
@@ -220,7 +178,26 @@ def _rot_error(R_des: np.ndarray, R: np.ndarray) -> np.ndarray:
 
 
 class WholeBodyController(LeafSystem):
-    """Floating-base inverse-dynamics QP; see the module docstring for ports.
+    """Floating-base inverse-dynamics QP realising the MPC's CoM and centroidal
+    Hdot (the paper's eq. 7 CMP) on the multibody robot; the module docstring has
+    the QP and the port layouts.
+
+    .. pydrake_system::
+
+        name: WholeBodyController
+        input_ports:
+        - plant_state
+        - desired_com
+        - desired_com_vel
+        - desired_com_acc
+        - desired_hdot
+        - desired_h (optional)
+        - contact_schedule
+        - swing_foot_target
+        output_ports:
+        - joint_torques
+        - contact_forces
+        - status
 
     Args:
       plant: finalized MultibodyPlant with the humanoid (an internal context is
@@ -253,7 +230,7 @@ class WholeBodyController(LeafSystem):
             act = plant.get_joint_actuator(idx)
             self._v_act[k] = act.joint().velocity_start()
             lim = act.effort_limit()
-            self._effort[k] = lim if np.isfinite(lim) else 1e4
+            self._effort[k] = lim if np.isfinite(lim) else _NO_EFFORT_LIMIT
         for ji in plant.GetJointIndices():
             j = plant.get_joint(ji)
             if j.num_velocities() == 1:
@@ -275,7 +252,11 @@ class WholeBodyController(LeafSystem):
         # table of stances over CoM heights for the posture reference
         hs, qs = [], []
         if self._p.posture_follows_height:
-            for hgt in np.arange(0.50, 0.8401, 0.01):
+            P = self._p
+            # half a step past the top so that it is in the table
+            for hgt in np.arange(P.posture_min_height,
+                                 P.posture_max_height + 0.5 * P.posture_height_step,
+                                 P.posture_height_step):
                 try:
                     robot.standing_posture(plant, tmp, com_height=float(hgt))
                 except ValueError:
@@ -297,9 +278,10 @@ class WholeBodyController(LeafSystem):
         self._h_port = self.DeclareVectorInputPort("desired_h", 3)
         self._sched_port = self.DeclareVectorInputPort("contact_schedule", 2)
         self._swing_port = self.DeclareVectorInputPort("swing_foot_target", 12)
-        # discrete state: [tau (nu), forces (24), status (3)]
-        self._ns = self.nu + NF + 3
+        # discrete state: the outputs [tau (nu), forces (24), status], and the warm start
+        self._ns = self.nu + NF + STATUS_SIZE
         self._xd = self.DeclareDiscreteState(self._ns)
+        self._xw = self.DeclareDiscreteState(self._warm_to_vector(self.initial_warm_start()))
         self.DeclarePeriodicDiscreteUpdateEvent(self._p.period, 0.0, self._discrete_update)
         nu = self.nu
         self.DeclareVectorOutputPort(
@@ -312,12 +294,9 @@ class WholeBodyController(LeafSystem):
                 c.get_discrete_state(self._xd).value()[nu:nu + NF]),
             prerequisites_of_calc={self.xd_ticket()})
         self.DeclareVectorOutputPort(
-            "status", 3,
+            "status", STATUS_SIZE,
             lambda c, o: o.SetFromVector(c.get_discrete_state(self._xd).value()[nu + NF:]),
             prerequisites_of_calc={self.xd_ticket()})
-        # wall-clock times of the last successful ticks [s] (diagnostics)
-        self.solve_times = collections.deque(maxlen=100000)
-        self.cpu_times = collections.deque(maxlen=100000)   # thread CPU time of each
 
     # ------------------------------------------------------------------ QP
     def _build_program(self):
@@ -372,11 +351,28 @@ class WholeBodyController(LeafSystem):
         self._l_full = np.full(self._m, -np.inf)
         self._u_full = np.full(self._m, np.inf)
         self._u_full[self._r_fr] = 0.0
-        self._x_guess = np.zeros(ny)
 
-    def _fallback(self, q, v, t0):
+    # ------------------------------------------------------------ warm start
+    def initial_warm_start(self) -> WbcWarmStart:
+        """The warm start of a fresh Context: zero solution and duals."""
+        return WbcWarmStart(np.zeros(self._ny), np.zeros((N_MODES, self._m)))
+
+    def _warm_to_vector(self, w: WbcWarmStart) -> np.ndarray:
+        return np.concatenate([w.x, w.dual.ravel()])
+
+    def _warm_from_vector(self, z) -> WbcWarmStart:
+        z = np.asarray(z)
+        ny = self._ny
+        return WbcWarmStart(z[:ny].copy(), z[ny:].reshape(N_MODES, self._m).copy())
+
+    def warm_start(self, context) -> WbcWarmStart:
+        """The warm start held in ``context`` (this system's)."""
+        return self._warm_from_vector(context.get_discrete_state(self._xw).value())
+
+    def _fallback(self, q, v, t0, c0, warm):
         p = self._plant
         tau = np.zeros(self.nu)
+        # q[:4] is the base quaternion: far from unit norm, q is no pose to compensate at
         if np.all(np.isfinite(q)) and np.all(np.isfinite(v)) and np.linalg.norm(q[:4]) > 0.5:
             p.SetPositions(self._ctx, q)
             p.SetVelocities(self._ctx, v)
@@ -384,7 +380,7 @@ class WholeBodyController(LeafSystem):
             tau = -self._B.T @ tau_g - self._p.fallback_damping * v[self._v_act]
             tau = np.clip(tau, -self._effort, self._effort)
         return WbcSolution(False, tau, np.zeros(NF), np.zeros(self.nv),
-                           time.perf_counter() - t0)
+                           time.perf_counter() - t0, time.thread_time() - c0, 0, warm)
 
     def posture_reference(self, com_height: float) -> np.ndarray:
         """Nominal joint posture (actuator order) for a CoM height (interpolated
@@ -399,12 +395,15 @@ class WholeBodyController(LeafSystem):
         return (1.0 - a) * qs[i] + a * qs[i + 1]
 
     def solve(self, x_plant, com_des, com_vel_des, com_acc_des, hdot_des,
-              contact_schedule, swing_target, h_des=None) -> WbcSolution:
+              contact_schedule, swing_target, h_des=None,
+              warm: WbcWarmStart | None = None) -> WbcSolution:
         """Solve one QP for the given plant state and task inputs. ``h_des`` (3):
         the planned centroidal angular momentum (the ``desired_h`` port); None: zero,
-        i.e. the angular momentum is damped towards 0."""
+        i.e. the angular momentum is damped towards 0. ``warm``: the warm start
+        (None: :meth:`initial_warm_start`); the result's ``warm`` is the next one."""
         t0 = time.perf_counter()
         c0 = time.thread_time()
+        warm = self.initial_warm_start() if warm is None else warm
         x_plant = np.asarray(x_plant, dtype=float)
         q, v = x_plant[:self.nq], x_plant[self.nq:]
         com_des = np.asarray(com_des, float)
@@ -417,7 +416,7 @@ class WholeBodyController(LeafSystem):
         if not np.isfinite(np.concatenate([x_plant, com_des, com_vel_des, com_acc_des,
                                            hdot_des, h_des, contact_schedule,
                                            swing_target])).all():
-            return self._fallback(q, v, t0)
+            return self._fallback(q, v, t0, c0, warm)
         P = self._p
         p = self._plant
         ctx = self._ctx
@@ -449,13 +448,16 @@ class WholeBodyController(LeafSystem):
         R_head = self._R_head
         st0 = self._r_st.start
         for i, frame in enumerate(self._feet):
-            if stance[i]:     # a swing foot's forces are zero (and not QP variables)
+            fc = slice(nv + 12 * i, nv + 12 * i + 12)
+            if stance[i]:     # a swing foot's forces are zero (and not OSQP variables)
                 Jc = p.CalcJacobianTranslationalVelocity(ctx, kV, frame, self._corners, W, W)
-                A_dyn[:, nv + 12 * i:nv + 12 * i + 12] = -Jc.T
+                A_dyn[:, fc] = -Jc.T
                 pc = p.CalcPointsPositions(ctx, frame, self._corners, W)
                 # cross-product matrices of the 4 corners (minus CoM) side by side: (3, 12)
-                A_task[r_h, nv + 12 * i:nv + 12 * i + 12] = \
-                    (self._K_cross @ (pc.T - c).ravel()).reshape(3, 12)
+                A_task[r_h, fc] = (self._K_cross @ (pc.T - c).ravel()).reshape(3, 12)
+            else:
+                A_dyn[:, fc] = 0.0
+                A_task[r_h, fc] = 0.0
             Jf = p.CalcJacobianSpatialVelocity(ctx, kV, frame, self._zero3, W, W)
             bias = p.CalcBiasSpatialAcceleration(ctx, kV, frame, self._zero3, W, W).get_coeffs()
             Vf = Jf @ v
@@ -534,18 +536,23 @@ class WholeBodyController(LeafSystem):
                 r = self._r_lim.start + j
                 l[r] = min(max(l[r], lo), u[r])
 
+        mode = (bool(stance[0]), bool(stance[1]))
         if self._osqp is not None:
-            sol = self._solve_osqp(Q, lin, A, l, u, (bool(stance[0]), bool(stance[1])))
+            sol, iters, warm = self._solve_osqp(Q, lin, A, l, u, mode, warm)
         else:
-            sol = self._solve_drake(Q, lin, A, l, u)
+            sol, iters, warm = self._solve_drake(Q, lin, A, l, u, warm)
         if sol is None or not np.isfinite(sol).all():
-            return self._fallback(q, v, t0)
-        self._x_guess = sol
+            out = self._fallback(q, v, t0, c0, warm)
+            out.iterations = iters
+            return out
+        warm.x = sol
         tau = np.minimum(np.maximum(SA @ sol + Sh, self._neg_effort), self._effort)
         return WbcSolution(True, tau, sol[nv:], sol[:nv], time.perf_counter() - t0,
-                           time.thread_time() - c0)
+                           time.thread_time() - c0, iters, warm)
 
-    def _solve_drake(self, Q, lin, A, l, u):
+    def _solve_drake(self, Q, lin, A, l, u, warm):
+        """Drake's OsqpSolver on the full problem, from the last solution (it sets
+        OSQP up at every solve: rho and duals are not carried)."""
         if self._prog is None:
             prog = MathematicalProgram()
             self._y = prog.NewContinuousVariables(self._ny, "y")
@@ -564,8 +571,10 @@ class WholeBodyController(LeafSystem):
             self._options.SetOption(sid, "verbose", 0)
         self._lin_con.evaluator().UpdateCoefficients(A, l, u)
         self._cost.evaluator().UpdateCoefficients(0.5 * (Q + Q.T), lin)
-        result = self._solver.Solve(self._prog, self._x_guess, self._options)
-        return result.GetSolution(self._y) if result.is_success() else None
+        result = self._solver.Solve(self._prog, warm.x, self._options)
+        iters = int(result.get_solver_details().iter)
+        return (result.GetSolution(self._y) if result.is_success() else None), iters, \
+            warm.copy()
 
     # ---------------------------------------------------------- OSQP direct
     def _setup_tasks(self):
@@ -624,14 +633,19 @@ class WholeBodyController(LeafSystem):
 
     def _setup_osqp(self):
         """Persistent OSQP problems with fixed sparsity patterns (``osqp`` package):
-        per tick only the values are updated and no setup is repeated. One problem
+        per tick only the values are updated and no setup is repeated (unless
+        ``params.scaling`` > 0, see :meth:`_solve_osqp`). One problem
         per contact mode (double / left / right support), holding only the forces
         of the stance feet (a swing foot's forces are zero and dropped, with their
-        stance, friction and bound rows), each set up at its first solve from real
-        values (OSQP computes its Ruiz scaling once, at setup). Variables
+        stance, friction and bound rows), each set up at its first solve. Variables
         y = [vdot, f]; rows of A: base dynamics (6), stance (6 per stance foot),
         friction pyramids (16 per stance foot), torque limits (legs, torso), force
-        bounds (12 per stance foot), joint limits (6 per swing leg)."""
+        bounds (12 per stance foot), joint limits (6 per swing leg).
+
+        The problems are caches: a solve overwrites a problem's data, sets its rho
+        and its primal and dual iterates from the warm start (OSQP's z is then
+        ``A x``), so nothing of an earlier solve carries over but what the Context
+        holds."""
         self._osqp = None
         if self._p.backend == "drake":
             return
@@ -650,13 +664,12 @@ class WholeBodyController(LeafSystem):
         pat[self._r_lim] = self._A_full[self._r_lim] != 0
         self._pattern = pat
         self._osqp_mod, self._sp = osqp, sp
+        self._osqp_ok = osqp.SolverStatus.OSQP_SOLVED
         self._osqp = {}
         self._modes = {}
         # variable scaling: forces in units of the weight shared by 8 corners
         self._dscale = np.ones(ny)
         self._dscale[nv:] = self._mass * float(np.linalg.norm(self._g)) / (N_CORNERS * N_FEET)
-        self._last_mode = None
-        self.last_iterations = 0
 
     def _mode(self, mode):
         """Index data of the reduced problem of a contact mode (cached)."""
@@ -699,7 +712,8 @@ class WholeBodyController(LeafSystem):
         self._modes[mode] = md
         return md
 
-    def _osqp_setup(self, md, Px, Ax, q, l, u, x0=None):
+    def _osqp_setup(self, md, Px, Ax, q, l, u, rho):
+        """The OSQP extension object of one contact mode's problem."""
         P = self._p
         Pm = md["Pm"].copy()
         Pm.data = np.array(Px, dtype=float)
@@ -707,75 +721,71 @@ class WholeBodyController(LeafSystem):
         Am.data = np.array(Ax, dtype=float)
         kw = dict(verbose=False, eps_abs=P.eps, eps_rel=P.eps, max_iter=int(P.max_iter),
                   polishing=bool(P.polish), warm_starting=True, adaptive_rho=bool(P.adaptive_rho),
-                  rho=float(P.rho), scaling=int(P.scaling))
+                  rho=float(rho), scaling=int(P.scaling))
         if P.adaptive_rho and P.adaptive_rho_interval > 0:
             kw["adaptive_rho_interval"] = int(P.adaptive_rho_interval)
         if P.check_termination > 0:
             kw["check_termination"] = int(P.check_termination)
         solver = self._osqp_mod.OSQP()
         solver.setup(Pm, q, Am, l, u, **kw)
-        if x0 is not None:
-            solver.warm_start(x=x0)
-        self._osqp_ok = self._osqp_mod.SolverStatus.OSQP_SOLVED
-        return solver
+        # the extension object directly: the wrapper's per-call checks and result
+        # namespace cost more than the vector update itself, and only it reports the
+        # adapted rho
+        return solver._solver
 
-    def _solve_osqp(self, Q, lin, A, l, u, mode=(True, True)):
+    def _solve_osqp(self, Q, lin, A, l, u, mode, warm):
+        """Solve the reduced problem of ``mode`` from ``warm``. Returns (solution
+        [vdot, f] or None, iterations, the warm start after the solve)."""
         md = self._mode(mode)
+        k = _mode_index(mode)
         vi, ri, d = md["vi"], md["ri"], md["d"]
         Px = Q.ravel()[md["P_flat"]] * md["dPP"]
         Ax = A.ravel()[md["A_flat"]] * md["dA"]
         q = lin[vi] * d
-        l = np.maximum(l[ri], -1e30)
-        u = np.minimum(u[ri], 1e30)
-        solver = self._osqp.get(mode)
-        if solver is None:
-            x0 = self._x_guess[vi] / d if self._last_mode is not None else None
-            solver = self._osqp[mode] = self._osqp_setup(md, Px, Ax, q, l, u, x0)
+        l = np.maximum(l[ri], -_OSQP_INF)
+        u = np.minimum(u[ri], _OSQP_INF)
+        rho = float(self._p.rho)
+        ext = self._osqp.get(mode)
+        if ext is None or self._p.scaling > 0:
+            # (with Ruiz scaling, OSQP rescales an updated problem from its previous
+            # cost vector: a kept problem would carry its history, so it is set up anew)
+            ext = self._osqp[mode] = self._osqp_setup(md, Px, Ax, q, l, u, rho)
         else:
-            # the extension object directly: the wrapper's per-call checks and result
-            # namespace cost more than the vector update itself
-            ext = getattr(solver, "_solver", None)
-            if ext is not None:
-                ext.update_data_vec(q=q, l=l, u=u)
-                ext.update_data_mat(P_x=Px, P_i=None, A_x=Ax, A_i=None)
-            else:
-                solver.update(Px=Px, Ax=Ax, q=q, l=l, u=u)
-            if mode != self._last_mode:      # its last solution is from another step
-                solver.warm_start(x=self._x_guess[vi] / d)
-        self._last_mode = mode
-        ext = getattr(solver, "_solver", None)
-        if ext is not None:
-            ext.solve()
-            info = ext.info
-            x = np.asarray(ext.solution.x)
-        else:
-            res = solver.solve(raise_error=False)
-            info, x = res.info, np.asarray(res.x)
-        self.last_iterations = info.iter
-        if info.status_val != self._osqp_ok:
-            return None
+            if ext.get_settings().rho != rho:    # the last solve adapted it
+                ext.update_rho(rho)
+            ext.update_data_vec(q=q, l=l, u=u)
+            ext.update_data_mat(P_x=Px, P_i=None, A_x=Ax, A_i=None)
+        ext.warm_start(warm.x[vi] / d, warm.dual[k, ri])
+        ext.solve()
+        info = ext.info
+        out = warm.copy()
+        out.dual[k] = 0.0
+        x, dual = np.asarray(ext.solution.x), np.asarray(ext.solution.y)
+        if info.status_val != self._osqp_ok or not (np.isfinite(x).all()
+                                                    and np.isfinite(dual).all()):
+            # a failed solve's iterates are no start: this mode's dual restarts at zero
+            return None, int(info.iter), out
+        out.dual[k, ri] = dual
         y = np.zeros(self._ny)
         y[vi] = x * d
-        return y
+        return y, int(info.iter), out
 
     # ------------------------------------------------------------ system
     def _discrete_update(self, context, discrete_state):
-        old = context.get_discrete_state(self._xd).value()
-        failures = old[-1]
+        failures = context.get_discrete_state(self._xd).value()[self.nu + NF + 2]
         sol = self.solve(self._state_port.Eval(context), self._com_port.Eval(context),
                          self._comv_port.Eval(context), self._coma_port.Eval(context),
                          self._hdot_port.Eval(context), self._sched_port.Eval(context),
                          self._swing_port.Eval(context),
                          self._h_port.Eval(context) if self._h_port.HasValue(context)
-                         else None)
-        if sol.ok:
-            self.solve_times.append(sol.solve_time)
-            self.cpu_times.append(sol.cpu_time)
-        else:
+                         else None, warm=self.warm_start(context))
+        if not sol.ok:
             failures += 1.0
         out = np.concatenate([sol.tau, sol.forces,
-                              [1.0 if sol.ok else 0.0, sol.solve_time, failures]])
+                              [1.0 if sol.ok else 0.0, sol.solve_time, failures,
+                               sol.cpu_time, float(sol.iterations)]])
         discrete_state.get_mutable_vector(self._xd).SetFromVector(out)
+        discrete_state.get_mutable_vector(self._xw).SetFromVector(self._warm_to_vector(sol.warm))
 
     def plant(self):
         return self._plant

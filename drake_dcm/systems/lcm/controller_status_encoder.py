@@ -9,20 +9,30 @@ from pydrake.systems.framework import LeafSystem
 from drake_dcm.lcm_io.raw import Held, to_utime
 from drake_dcm.lcm_io.validation import KIND_INDEX, N_KINDS, ValidatingMixin
 from drake_dcm.lcmtypes import controller_status_t
+from drake_dcm.systems.dcm_mpc_controller import STATUS_SIZE as MPC_STATUS_SIZE
+from drake_dcm.systems.whole_body_controller import STATUS_SIZE as WBC_STATUS_SIZE
 
 
 class ControllerStatusEncoder(ValidatingMixin, LeafSystem):
-    """Controller telemetry -> controller_status_t (LCM). Every input is optional
-    (unconnected: zeros / ok); non-finite values are sent as 0.
+    """Controller telemetry -> controller_status_t (LCM), for monitors and ``plot-log``.
 
-    Input ports
+    .. pydrake_system::
+
+        name: ControllerStatusEncoder
+        input_ports: [dcm, cop, cmp, hdot, footsteps, mpc_status, wbc_status,
+                      watchdog_tripped, rejection_counts]
+        output_ports: [lcm_message]
+
+    Input ports (every one optional: unconnected means zeros / ok; a non-finite value
+    is sent as 0)
       ``dcm`` (3), ``cop`` (2), ``cmp`` (2), ``hdot`` (2; a 3-vector port may be
       sliced by the caller), ``footsteps`` (3 n_footsteps, [x y z] per step),
-      ``mpc_status`` (5, the DcmMpcController ``status`` layout: code, solve time, ...),
-      ``wbc_status`` (3, the WholeBodyController ``status`` layout: solve_ok, solve
-      time, failures; sent as 0 ok / 1 failed), ``watchdog_tripped`` (1),
+      ``mpc_status`` (the DcmMpcController ``status`` layout: code, solve time, ...),
+      ``wbc_status`` (the WholeBodyController ``status`` layout: solve_ok, solve time,
+      ...; sent as 0 ok / 1 failed), ``watchdog_tripped`` (1),
       ``rejection_counts`` (6, RobotStateDecoder).
-    Output port ``lcm_message``: abstract controller_status_t, rebuilt every ``period``.
+    Output port ``lcm_message``: abstract controller_status_t, rebuilt every ``period``
+    (seq increments, utime = context time). State: the message (abstract).
     """
 
     def __init__(self, n_footsteps: int = 0, period: float = 0.01):
@@ -31,7 +41,8 @@ class ControllerStatusEncoder(ValidatingMixin, LeafSystem):
         self.n_footsteps, self.period = int(n_footsteps), float(period)
         self._ports = {name: self.DeclareVectorInputPort(name, size) for name, size in (
             ("dcm", 3), ("cop", 2), ("cmp", 2), ("hdot", 2),
-            ("footsteps", 3 * self.n_footsteps), ("mpc_status", 5), ("wbc_status", 3),
+            ("footsteps", 3 * self.n_footsteps), ("mpc_status", MPC_STATUS_SIZE),
+            ("wbc_status", WBC_STATUS_SIZE),
             ("watchdog_tripped", 1), ("rejection_counts", N_KINDS))}
         self.DeclareAbstractState(AbstractValue.Make(Held(controller_status_t())))
         self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, 0.0, self._on_tick)
@@ -55,9 +66,9 @@ class ControllerStatusEncoder(ValidatingMixin, LeafSystem):
         steps = self._in(context, "footsteps", np.zeros(3 * self.n_footsteps))
         m.num_footsteps = self.n_footsteps
         m.footsteps = steps.reshape(self.n_footsteps, 3).tolist()
-        mpc = self._in(context, "mpc_status", np.zeros(5))
+        mpc = self._in(context, "mpc_status", np.zeros(MPC_STATUS_SIZE))
         m.mpc_status, m.mpc_solve_time = int(np.clip(mpc[0], -128, 127)), float(mpc[1])
-        wbc = self._in(context, "wbc_status", np.array([1.0, 0.0, 0.0]))
+        wbc = self._in(context, "wbc_status", np.eye(1, WBC_STATUS_SIZE)[0])   # solve_ok
         m.wbc_status, m.wbc_solve_time = (0 if wbc[0] > 0.5 else 1), float(wbc[1])
         m.watchdog_state = int(self._in(context, "watchdog_tripped", [0.0])[0] > 0.5)
         c = self._in(context, "rejection_counts", np.zeros(N_KINDS)).astype(np.int64)

@@ -35,6 +35,13 @@ class _CommandMemory:
 class RobotCommandDecoder(DecoderMixin, LeafSystem):
     """robot_command_t (LCM) -> actuation: the joint-level PD a real driver runs.
 
+    .. pydrake_system::
+
+        name: RobotCommandDecoder
+        input_ports: [lcm_message, plant_state]
+        output_ports: [actuation, command_timed_out, command_mode, rejection_counts,
+                       command_latency]
+
     ``tau = ff + kp (q_des - q) + kd (qd_des - qd)``, clipped to the effort limits,
     from the last valid command (held between messages) and the current measured
     joint state. MODE_DAMPING: ``tau = -kd qd`` with the message's damping gains;
@@ -55,6 +62,12 @@ class RobotCommandDecoder(DecoderMixin, LeafSystem):
       ``rejection_counts``   (6) :data:`REJECT_KINDS` order.
       ``command_latency``    (1) s, round trip: time the last valid command was
                              accepted minus its ``state_utime`` (0 before the first).
+
+    Parameters: ``plant`` (finalized MultibodyPlant, for the index maps and effort
+    limits), ``timeout`` (s), ``period`` (s, polling period), ``damping_gains``
+    (N.m.s/rad, one per joint of ``joint_names`` or a scalar; default
+    :func:`~drake_dcm.lcm_io.joint_map.default_damping_gains`). State: the last valid
+    command, its time and the rejection counts (one abstract value).
     """
 
     _what = "robot_command_t"
@@ -65,7 +78,7 @@ class RobotCommandDecoder(DecoderMixin, LeafSystem):
         self.set_name("robot_command_decoder")
         self.jmap = jm = JointMap(plant, model_instance, joint_names)
         self.timeout, self.period = float(timeout), float(period)
-        kd = default_damping_gains(jm.names) if damping_gains is None else \
+        kd = default_damping_gains(joint_names=jm.names) if damping_gains is None else \
             np.broadcast_to(np.asarray(damping_gains, float), (jm.n,))
         self.damping_gains = jm.to_actuator_order(kd, np.arange(jm.n))
         # actuator index -> q / v index

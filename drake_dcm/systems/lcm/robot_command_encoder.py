@@ -33,6 +33,13 @@ class _EncoderMemory:
 class RobotCommandEncoder(ValidatingMixin, LeafSystem):
     """Controller outputs -> robot_command_t (LCM), never NaN, torques clipped.
 
+    .. pydrake_system::
+
+        name: RobotCommandEncoder
+        input_ports: [joint_torques, desired_positions, desired_velocities, stiffness,
+                      damping, watchdog_tripped, state_utime]
+        output_ports: [lcm_message, raw_message, command_mode, nan_count, clip_count]
+
     Input ports (vectors in actuator order, n = nu)
       ``joint_torques``       (n) feed-forward torques (the WholeBodyController output).
       ``desired_positions``   (n, optional, default 0) rad.
@@ -56,6 +63,11 @@ class RobotCommandEncoder(ValidatingMixin, LeafSystem):
     damping = ``damping_gains``) while the watchdog is tripped or when any input is
     NaN/inf (counted in ``nan_count``; that message only). Feed-forward torques are
     clipped to the model's effort limits; negative gains are clipped to 0.
+
+    Parameters: ``plant`` (for the index maps and effort limits), ``period`` and
+    ``offset`` (s) of the periodic update, ``damping_gains`` (as for
+    :class:`RobotCommandDecoder`). State: the encoded message, its mode and seq, and
+    the two counters (one abstract value).
     """
 
     def __init__(self, plant, period: float = 0.001, damping_gains=None,
@@ -64,7 +76,7 @@ class RobotCommandEncoder(ValidatingMixin, LeafSystem):
         self.set_name("robot_command_encoder")
         self.jmap = jm = JointMap(plant, model_instance, joint_names)
         self.period, self.offset = float(period), float(offset)
-        kd = default_damping_gains(jm.names) if damping_gains is None else \
+        kd = default_damping_gains(joint_names=jm.names) if damping_gains is None else \
             np.broadcast_to(np.asarray(damping_gains, float), (jm.n,))
         self.damping_gains = jm.to_actuator_order(kd, np.arange(jm.n))  # actuator order
         n = jm.nu

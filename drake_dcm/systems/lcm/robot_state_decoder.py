@@ -38,6 +38,14 @@ class _StateMemory:
 class RobotStateDecoder(DecoderMixin, LeafSystem):
     """robot_state_t (LCM) -> plant state, with validation and a watchdog.
 
+    .. pydrake_system::
+
+        name: RobotStateDecoder
+        input_ports: [lcm_message, rearm]
+        output_ports: [plant_state, state_utime, fresh, watchdog_tripped,
+                       measured_joint_torques, foot_wrenches, rejection_counts,
+                       accepted_count]
+
     Input ports
       ``lcm_message``   abstract: :class:`RawLcmMessage` from :func:`make_raw_subscriber`
                         (preferred), raw ``bytes``, or a decoded ``robot_state_t``.
@@ -58,7 +66,9 @@ class RobotStateDecoder(DecoderMixin, LeafSystem):
     Parameters: ``plant`` (finalized MultibodyPlant of the humanoid, used only for the
     index maps), ``timeout`` (s, default 0.02), ``period`` (s, polling / watchdog
     period, default 0.001), ``quaternion_tolerance`` (|‖q‖ - 1| above it is malformed;
-    accepted quaternions are normalised), ``model_instance``.
+    accepted quaternions are normalised), ``model_instance``. State: the last valid
+    state, the watchdog and the rejection counts (one abstract value); :meth:`preload`
+    and :meth:`rearm` change it in a given Context.
     """
 
     _what = "robot_state_t"

@@ -14,6 +14,13 @@ from drake_dcm.lcmtypes import robot_state_t
 class RobotStateEncoder(ValidatingMixin, LeafSystem):
     """Plant state (+ measured torques, foot wrenches) -> robot_state_t (LCM).
 
+    .. pydrake_system::
+
+        name: RobotStateEncoder
+        input_ports: [plant_state, measured_joint_torques, left_foot_wrench,
+                      right_foot_wrench]
+        output_ports: [lcm_message, raw_message]
+
     Input ports
       ``plant_state``             (nq + nv) plant order.
       ``measured_joint_torques``  (nu, optional, default 0) actuator order.
@@ -25,7 +32,8 @@ class RobotStateEncoder(ValidatingMixin, LeafSystem):
                        ``LcmPublisherSystem(channel, RawLcmSerializer(), lcm, period)``.
       ``lcm_message``  the same as a robot_state_t object (decoded when evaluated,
                        for ``LcmPublisherSystem.Make(..., lcm_type=robot_state_t)``).
-    The memory is the RawLcmMessage itself (set it to continue another stream's seq).
+    State: the RawLcmMessage itself (abstract; set it in a Context to continue another
+    stream's seq).
     """
 
     def __init__(self, plant, period: float = 0.001, model_instance=None, joint_names=None):

@@ -1,0 +1,46 @@
+"""ControllerStatusEncoder: telemetry -> controller_status_t, finite, counts mapped."""
+import numpy as np
+from pydrake.systems.analysis import Simulator
+
+from drake_dcm.lcm_io.validation import KIND_INDEX, REJECT_KINDS
+from drake_dcm.systems.lcm.controller_status_encoder import ControllerStatusEncoder
+
+
+def test_status_encoder_defaults_are_finite():
+    st = ControllerStatusEncoder(n_footsteps=1)
+    sim = Simulator(st)
+    ctx = sim.get_mutable_context()
+    st.GetInputPort("cop").FixValue(ctx, [np.nan, 0.2])
+    st.GetInputPort("rejection_counts").FixValue(ctx, [1, 2, 3, 4, 5, 6])
+    sim.AdvanceTo(0.011)
+    m = st.get_output_port().Eval(ctx)
+    assert list(m.cop) == [0.0, 0.2] and m.wbc_status == 0 and m.seq == 2
+    assert (m.dropped_out_of_order, m.rejected_malformed, m.rejected_nan,
+            m.rejected_joint_mismatch) == (3, 3, 4, 11)
+    assert len(REJECT_KINDS) == 6
+
+
+def test_status_encoder_known_inputs():
+    st = ControllerStatusEncoder(n_footsteps=2, period=0.02)
+    sim = Simulator(st)
+    ctx = sim.get_mutable_context()
+    st.GetInputPort("dcm").FixValue(ctx, [0.1, -0.2, 0.8])
+    st.GetInputPort("footsteps").FixValue(ctx, [0.3, 0.1, 0.0, 0.6, -0.1, 0.05])
+    mpc = np.zeros(st.GetInputPort("mpc_status").size())
+    mpc[:3] = [-3.0, 0.0012, 9.0]
+    st.GetInputPort("mpc_status").FixValue(ctx, mpc)
+    wbc = np.zeros(st.GetInputPort("wbc_status").size())
+    wbc[:3] = [0.0, 0.0004, 2.0]                    # a failed solve
+    st.GetInputPort("wbc_status").FixValue(ctx, wbc)
+    st.GetInputPort("watchdog_tripped").FixValue(ctx, [1.0])
+    counts = np.zeros(len(REJECT_KINDS))
+    counts[KIND_INDEX["duplicate"]] = 7
+    st.GetInputPort("rejection_counts").FixValue(ctx, counts)
+    sim.AdvanceTo(0.041)                            # updates at 0, 20, 40 ms
+    m = st.get_output_port().Eval(ctx)
+    assert m.seq == 3 and m.utime == 40000 and m.num_footsteps == 2
+    assert list(m.dcm) == [0.1, -0.2, 0.8] and [list(f) for f in m.footsteps] == \
+        [[0.3, 0.1, 0.0], [0.6, -0.1, 0.05]]
+    assert (m.mpc_status, m.mpc_solve_time) == (-3, 0.0012)
+    assert (m.wbc_status, m.wbc_solve_time) == (1, 0.0004)
+    assert m.watchdog_state == 1 and m.dropped_out_of_order == 7 and m.rejected_nan == 0
