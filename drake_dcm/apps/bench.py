@@ -25,6 +25,7 @@ The horizon time stays the scenario's for every N (only the sampling changes).
 from __future__ import annotations
 
 from drake_dcm.errors import UserError
+from drake_dcm.evaluation.stats import summary_stats
 
 import copy
 import json
@@ -93,9 +94,7 @@ def configure(s, N: int, steps: int):
 
 
 def _stats(us):
-    us = np.asarray(us, dtype=float)
-    return dict(median=float(np.median(us)), p95=float(np.percentile(us, 95)),
-                p99=float(np.percentile(us, 99)), max=float(us.max()))
+    return summary_stats(us)
 
 
 def replay(s, times, states, naive: bool = True):

@@ -8,7 +8,7 @@ from __future__ import annotations
 import signal
 import time
 
-import numpy as np
+from drake_dcm.evaluation.stats import summary_stats
 
 # Loop granularities, not tunables: how often the loops look at the bus, the watchdog,
 # Ctrl-C and the robot's pose.
@@ -18,17 +18,13 @@ FALL_CHECK_PERIOD = 0.005   # s sim, robot-sim's fall test (its pose queries cos
 COUNTER_LOG_PERIOD = 0.01   # s sim, robot-sim's driver loggers without --log (only summed)
 
 
-def _pct(values, q):
-    v = np.asarray(values, float)
-    return float(np.percentile(v, q)) if len(v) else float("nan")
-
-
 def _ms(values):
-    v = np.asarray(values, float)
-    if not len(v):
+    """A sample of seconds as the counters print it."""
+    if not len(values):
         return "n/a"
-    return f"median {1e3 * _pct(v, 50):.2f} ms, p99 {1e3 * _pct(v, 99):.2f} ms, " \
-           f"max {1e3 * v.max():.2f} ms (n={len(v)})"
+    st = summary_stats(values, "ms")
+    return (f"median {st['median']:.2f} ms, p99 {st['p99']:.2f} ms, max {st['max']:.2f} ms "
+            f"(n={len(values)})")
 
 
 def _cpu_per_sim_s(proc) -> float:

@@ -4,6 +4,8 @@ from __future__ import annotations
 import numpy as np
 
 from drake_dcm.config.scenario import Scenario
+from drake_dcm.evaluation.stats import summary_stats
+from drake_dcm.evaluation.verdict import capture, reached_end
 from drake_dcm.model.gait import convex_hull, distance_outside, foot_corners
 
 
@@ -17,11 +19,9 @@ def captured(plan, left_sole, right_sole, dcm, com_vel, verdict) -> tuple[bool, 
     """The end-of-run verdict: (captured, DCM distance outside the two feet's support
     polygon (foot_half of the plan), horizontal CoM speed); ``verdict``:
     :class:`~drake_dcm.config.humanoid.HumanoidVerdict`."""
-    dcm_out = float(distance_outside(soles_polygon(plan, left_sole, right_sole),
-                                     np.asarray(dcm)[:2]))
-    speed = float(np.linalg.norm(np.asarray(com_vel)[:2]))
-    ok = dcm_out <= verdict.capture_tolerance and speed <= verdict.capture_speed
-    return bool(ok), dcm_out, speed
+    c = capture(soles_polygon(plan, left_sole, right_sole), np.asarray(dcm)[:2], com_vel,
+                verdict.capture_tolerance, verdict.capture_speed)
+    return c.captured, c.dcm_outside, c.speed
 
 
 def touchdown_errors(log: dict, plan, commit: float | None = None) -> np.ndarray:
@@ -44,22 +44,6 @@ def touchdown_errors(log: dict, plan, commit: float | None = None) -> np.ndarray
         target = log["mpc_footsteps"][k].reshape(-1, 3)[j]
         out[j] = float(np.linalg.norm(sole[:2] - target[:2]))
     return out
-
-
-def _stats_ms(x) -> dict:
-    ms = 1e3 * np.asarray(x, dtype=float)
-    ms = ms if len(ms) else np.zeros(1)
-    return {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95)),
-            "max": float(np.max(ms))}
-
-
-def _stats(x) -> dict | None:
-    """Median, 95th percentile and largest value of ``x`` (None: no values)."""
-    if x is None or not len(x):
-        return None
-    x = np.asarray(x, dtype=float)
-    return {"median": float(np.median(x)), "p95": float(np.percentile(x, 95)),
-            "max": float(np.max(x))}
 
 
 def measured_cop_outside(log: dict, plan) -> np.ndarray:
@@ -95,15 +79,13 @@ def humanoid_summary(log: dict, plan, s: Scenario, notes=()) -> dict:
     fell = bool(log["fell"])
     recovered = False
     dcm_out = speed = None
-    if not fell and float(log["t_end"]) >= float(log["t_stop"]) - 1e-6:
+    if reached_end(fell, log["t_end"], log["t_stop"]):
         recovered, dcm_out, speed = captured(plan, log["left_sole"][-1], log["right_sole"][-1],
                                              log["dcm"][-1], log["com_vel"][-1],
                                              s.humanoid.verdict)
     cop_out = measured_cop_outside(log, plan)
     ok = np.asarray(log["wbc_ok"]) > 0.5
     iters = log.get("wbc_iterations")          # OSQP iterations per WBC tick
-    ms = 1e3 * np.asarray(log["wbc_solve_s"])[ok]
-    ms = ms if len(ms) else np.zeros(1)
     td = touchdown_errors(log, plan, commit=float(log.get("retarget_until", 1.0)))
     td_last = touchdown_errors(log, plan)
     sm.update({
@@ -119,17 +101,15 @@ def humanoid_summary(log: dict, plan, s: Scenario, notes=()) -> dict:
         # the same with the MPC's solve time taken out (the MPC is tuned elsewhere)
         "realtime_factor_without_mpc_solve": float(log["t_end"]) / max(
             float(log["wall_time"]) - float(np.sum(log["mpc_solve_s"])), 1e-9),
-        "wbc_solve_ms": {"median": float(np.median(ms)), "p95": float(np.percentile(ms, 95)),
-                         "max": float(np.max(ms))},
-        "wbc_solve_cpu_ms": _stats_ms(log.get("wbc_cpu_s", np.zeros(1))),
+        "wbc_solve_ms": summary_stats(np.asarray(log["wbc_solve_s"])[ok], "ms"),
+        "wbc_solve_cpu_ms": summary_stats(log.get("wbc_cpu_s", np.zeros(0)), "ms"),
         "wbc_failures": int(log["wbc_failures"]),
-        "wbc_iterations": None if iters is None else _stats(np.asarray(iters)[ok]),
+        "wbc_iterations": None if iters is None else summary_stats(np.asarray(iters)[ok]),
         "touchdown_error_m": [None if not np.isfinite(e) else round(float(e), 4) for e in td],
         "touchdown_error_vs_last_mpc_step_m": [None if not np.isfinite(e) else round(float(e), 4)
                                                for e in td_last],
         "contact_patch_half_m": [float(v) for v in plan.foot_half],
-        "measured_cop_outside_patch_m": {"max": float(np.max(cop_out)) if len(cop_out) else 0.0,
-                                         "p95": float(np.percentile(cop_out, 95)) if len(cop_out) else 0.0},
+        "measured_cop_outside_patch_m": summary_stats(cop_out),
         "peak_hdot_measured_Nm": float(np.max(np.linalg.norm(log["hdot_measured"][:, :2], axis=1))),
         "angular_momentum_tracking_error_Nms": h_tracking_error(log),
         "notes": list(notes),

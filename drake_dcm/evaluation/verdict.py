@@ -14,6 +14,7 @@ The thresholds are the caller's configuration (``sim.capture_tolerance``,
 """
 from __future__ import annotations
 
+import math
 from typing import NamedTuple
 
 import numpy as np
@@ -37,7 +38,8 @@ def capture(polygon, dcm, com_vel, tolerance: float, max_speed: float) -> Captur
     convex counter-clockwise ``polygon`` (k, 2) and the horizontal CoM speed
     ``|com_vel[:2]|`` at most ``max_speed`` [m/s]."""
     dcm_out = float(distance_outside(polygon, dcm))
-    speed = float(np.linalg.norm(np.asarray(com_vel, dtype=float)[:2]))
+    v = np.asarray(com_vel, dtype=float)
+    speed = math.hypot(float(v[0]), float(v[1]))
     return Capture(bool(dcm_out <= tolerance and speed <= max_speed), dcm_out, speed)
 
 

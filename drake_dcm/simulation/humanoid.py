@@ -16,7 +16,7 @@ from pydrake.systems.framework import EventStatus
 
 from drake_dcm import robot
 from drake_dcm.config.scenario import Scenario
-from drake_dcm.model.gait import depth_inside
+from drake_dcm.evaluation import verdict as rules
 from drake_dcm.stations.humanoid_station import build_humanoid
 from drake_dcm.evaluation.humanoid_log import make_humanoid_log
 from drake_dcm.evaluation.humanoid_metrics import captured, soles_polygon
@@ -76,7 +76,7 @@ def _simulate(diagram, parts, t_end=None, html=None, meshcat=None, early_capture
         if early_capture and t >= check["next"] - 1e-12:
             check["next"] = t + period
             dcm, _, soles = _measured_capture(parts, pctx, t)
-            if depth_inside(soles_polygon(plan, *soles), dcm) >= s_run.sim.capture_depth:
+            if rules.early_capture(soles_polygon(plan, *soles), dcm, s_run.sim.capture_depth):
                 parts["captured_at"] = t
                 return EventStatus.ReachedTermination(diagram, "captured")
         return EventStatus.Succeeded()

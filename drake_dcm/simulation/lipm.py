@@ -13,12 +13,12 @@ import dataclasses as dc
 import math
 import time
 
-import numpy as np
 from pydrake.systems.analysis import InitializeParams, Simulator, SimulatorStatus
 from pydrake.systems.framework import EventStatus
 
 from drake_dcm.config.scenario import Scenario
-from drake_dcm.model.gait import FootstepPlan, depth_inside, distance_outside
+from drake_dcm.model.gait import FootstepPlan
+from drake_dcm.evaluation.verdict import capture, early_capture, reached_end
 from drake_dcm.stations.lipm_station import build_lipm
 
 
@@ -124,7 +124,7 @@ class _LeanRun:
     def _dcm_and_polygon(self, t):
         com = self.plant.GetOutputPort("com_state").Eval(self.pctx)
         w = float(self.height.omega(t))
-        return (com[:2] + com[3:5] / w, float(np.hypot(com[3], com[4])),
+        return (com[:2] + com[3:5] / w, com[3:5],
                 self.plant.support_polygon(self.pctx))
 
     def _monitor(self, root):
@@ -134,7 +134,7 @@ class _LeanRun:
         if self.early_stop and t >= self.next_check - 1e-12:
             self.next_check = t + self.s.mpc.period
             dcm, _, poly = self._dcm_and_polygon(t)
-            if depth_inside(poly, dcm) >= self.s.sim.capture_depth:
+            if early_capture(poly, dcm, self.s.sim.capture_depth):
                 self.captured = True
                 return EventStatus.ReachedTermination(self.plant, "captured")
         return EventStatus.Succeeded()
@@ -154,9 +154,10 @@ class _LeanRun:
             return dict(out, t_end=float(fallen[1]), recovered=False, fell_at=float(fallen[1]))
         if self.captured:
             return dict(out, recovered=True, fell_at=None)
-        dcm, speed, poly = self._dcm_and_polygon(t)
-        ok = (t >= self.t_end - 1e-6 and distance_outside(poly, dcm) <= self.s.sim.capture_tolerance
-              and speed <= self.s.sim.capture_speed)
+        dcm, com_vel, poly = self._dcm_and_polygon(t)
+        sim = self.s.sim
+        ok = reached_end(False, t, self.t_end) and capture(
+            poly, dcm, com_vel, sim.capture_tolerance, sim.capture_speed).captured
         return dict(out, recovered=bool(ok), fell_at=None)
 
 
