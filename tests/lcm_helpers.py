@@ -9,7 +9,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.lcm import LcmInterfaceSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
-from drake_dcm import robot
+from drake_dcm.robots import load_robot
 from drake_dcm.lcm_io.raw import make_raw_subscriber
 from drake_dcm.lcm_io.validation import MODE_NORMAL
 from drake_dcm.lcmtypes import robot_command_t
@@ -17,12 +17,14 @@ from drake_dcm.systems.lcm.robot_command_decoder import RobotCommandDecoder
 from drake_dcm.systems.lcm.robot_command_encoder import RobotCommandEncoder
 from drake_dcm.systems.lcm.robot_state_decoder import RobotStateDecoder
 
-N = robot.NUM_JOINTS
+robot = load_robot()     # the shipped humanoid
+
+N = robot.num_joints
 
 
 def humanoid_plant():
     p = MultibodyPlant(0.0)
-    robot.add_humanoid(p)
+    robot.add_to(p)
     p.Finalize()
     return p
 

@@ -4,14 +4,16 @@ import pytest
 from pydrake.math import RigidTransform
 from pydrake.multibody.plant import MultibodyPlant
 
-from drake_dcm import robot
+from drake_dcm.robots import load_robot
 from drake_dcm.systems.centroidal_estimator import CentroidalStateEstimator
+
+robot = load_robot()     # the shipped humanoid
 
 
 @pytest.fixture(scope="module")
 def setup():
     plant = MultibodyPlant(1e-3)
-    robot.add_humanoid(plant)
+    robot.add_to(plant)
     plant.Finalize()
     est = CentroidalStateEstimator(plant)
     ctx = plant.CreateDefaultContext()
@@ -66,7 +68,7 @@ def test_base_rotation_angular_momentum(setup):
     v[3:6] = np.cross([0, 0, wz], p_B - c)
     out = _outputs(est, np.concatenate([plant.GetPositions(ctx), v]))
     I_c = np.zeros((3, 3))
-    for bi in plant.GetBodyIndices(plant.GetModelInstanceByName(robot.MODEL_NAME)):
+    for bi in plant.GetBodyIndices(plant.GetModelInstanceByName("humanoid")):
         body = plant.get_body(bi)
         X = body.EvalPoseInWorld(ctx)
         M = body.CalcSpatialInertiaInBodyFrame(ctx)
@@ -113,7 +115,8 @@ def test_contact_threshold_and_outputs_of_one_state(setup):
     est.get_input_port(0).FixValue(c, x)
     soles = est.GetOutputPort("sole_positions").Eval(c)
     np.testing.assert_allclose(soles[[2, 5]], 0.003, atol=1e-9)
-    np.testing.assert_allclose(soles[[1, 4]], [robot.HIP_HALF_WIDTH, -robot.HIP_HALF_WIDTH],
+    half = robot.description.standing.stance_width / 2
+    np.testing.assert_allclose(soles[[1, 4]], [half, -half],
                                atol=1e-9)
     pose = est.GetOutputPort("pelvis_pose").Eval(c)
     np.testing.assert_allclose(pose[:3], X.translation() + [0, 0, 0.003], atol=1e-12)

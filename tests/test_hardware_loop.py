@@ -12,19 +12,21 @@ import numpy as np
 import pytest
 from pydrake.lcm import DrakeLcm
 
-from drake_dcm import robot
+from drake_dcm.robots import load_robot
 from drake_dcm.errors import UserError
 from drake_dcm.config.humanoid import humanoid_scenario
 from drake_dcm.simulation.humanoid import run_humanoid
 from drake_dcm.model.gait import FootstepPlan
 from drake_dcm.apps.controller_process import ControllerProcess
-from drake_dcm.lcm_io.bridge import open_lcm
+from drake_dcm.lcm_io.bus import open_lcm
 from drake_dcm.simulation.lockstep import run_lockstep
 from drake_dcm.lcmtypes import robot_command_t
 from drake_dcm.config.load import load_scenario
 from drake_dcm.lcm_io import faults
 from drake_dcm.lcm_io.faults import StreamFaults
 from drake_dcm.lcm_io.joint_map import JointMap, state_message
+
+robot = load_robot()     # the shipped humanoid
 
 
 def _short():
@@ -160,12 +162,12 @@ def test_joint_name_mismatch_is_a_user_error():
 @pytest.mark.parametrize("url", ["udpm://999.1.1.1:1", "nosuch://x", "udpm://239.1.1.1:99999"])
 def test_bad_lcm_url_is_a_user_error(url):
     with pytest.raises(UserError, match="cannot open LCM URL"):
-        open_lcm(url, inbound=("ROBOT_STATE",))
+        open_lcm(url)
 
 
 def test_robot_joint_names_are_the_model_joints():
     from pydrake.multibody.plant import MultibodyPlant
     p = MultibodyPlant(0.001)
-    robot.add_humanoid(p)
+    robot.add_to(p)
     p.Finalize()
-    assert JointMap(p).names == tuple(robot.JOINT_NAMES)
+    assert JointMap(p).names == tuple(robot.joint_names)

@@ -9,8 +9,10 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from drake_dcm import robot
+from drake_dcm.robots import add_ground, load_robot
 from drake_dcm.systems.humanoid_probe import PROBE_SIZE, HumanoidProbe
+
+robot = load_robot()     # the shipped humanoid
 
 G = 9.81
 
@@ -21,15 +23,15 @@ def standing():
     b = DiagramBuilder()
     plant, sg = AddMultibodyPlantSceneGraph(b, 1e-3)
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
-    model = robot.add_humanoid(plant)
-    robot.add_ground(plant, scene_graph=sg)
+    model = robot.add_to(plant)
+    add_ground(plant, scene_graph=sg)
     robot.set_pd_gains(plant)
     plant.Finalize()
     ctx0 = plant.CreateDefaultContext()
     q = robot.standing_posture(plant, ctx0)
-    src = b.AddSystem(ConstantVectorSource(np.concatenate([q, np.zeros(robot.NUM_JOINTS)])))
+    src = b.AddSystem(ConstantVectorSource(np.concatenate([q, np.zeros(robot.num_joints)])))
     b.Connect(src.get_output_port(), plant.get_desired_state_input_port(model))
-    zero = b.AddSystem(ConstantVectorSource(np.zeros(robot.NUM_JOINTS)))
+    zero = b.AddSystem(ConstantVectorSource(np.zeros(robot.num_joints)))
     b.Connect(zero.get_output_port(), plant.get_actuation_input_port(model))
     d = b.Build()
     sim = Simulator(d)
@@ -69,14 +71,14 @@ def test_standing_robot(standing):
     lf, rf = out[16:19], out[19:22]
     cop, cmp, hdot = out[9:11], out[11:13], out[13:16]
     assert rf[1] < cop[1] < lf[1]
-    assert abs(cop[0] - lf[0]) < robot.FOOT_LENGTH / 2
+    assert abs(cop[0] - lf[0]) < robot.description.sole.length / 2
     np.testing.assert_allclose(cop, c[:2], atol=0.01)
     # eq. 7: the CMP is off the CoP by [Hdot_y, -Hdot_x] / F_z (contact points at z ~ 0)
     np.testing.assert_allclose(cmp - cop, np.array([hdot[1], -hdot[0]]) / out[24], atol=1e-4)
     # little moment about the CoM, upright pelvis and torso at the standing height
     assert np.linalg.norm(out[13:16]) < 0.05 * m * G * 0.1
     assert out[26] < 0.05 and out[27] < 0.05                   # within 3 degrees
-    X = plant.GetBodyByName(robot.PELVIS_BODY).EvalPoseInWorld(pc)
+    X = plant.GetBodyByName(robot.base_body_name).EvalPoseInWorld(pc)
     assert out[25] == pytest.approx(X.translation()[2])
     np.testing.assert_array_equal(out[28:31], 0.0)              # no QP forces given
 
@@ -89,7 +91,7 @@ def test_push_adds_its_moment_about_the_com(standing):
     d = _probe(plant, x, cr, push=F)[13:16] - _probe(plant, x, cr)[13:16]
     pc = plant.CreateDefaultContext()
     plant.SetPositionsAndVelocities(pc, x)
-    torso = plant.GetBodyByName(robot.TORSO_BODY)
+    torso = plant.GetBodyByName(robot.torso_body_name)
     r = torso.EvalPoseInWorld(pc).multiply(torso.default_com()) \
         - plant.CalcCenterOfMassPositionInWorld(pc)
     np.testing.assert_allclose(d, np.cross(r, F), atol=1e-9)

@@ -2,11 +2,13 @@
 import numpy as np
 import pytest
 
-from drake_dcm import robot
+from drake_dcm.robots import load_robot
 from drake_dcm.lcmtypes import robot_command_t, robot_state_t
 from drake_dcm.lcm_io.wire import COMMAND, STATE, WireError, block_names, name_block
 
-NAMES = list(robot.JOINT_NAMES)
+robot = load_robot()     # the shipped humanoid
+
+NAMES = list(robot.joint_names)
 N = len(NAMES)
 
 
@@ -50,10 +52,15 @@ def test_parse_join_round_trip_is_byte_identical():
     assert COMMAND.field_of(4 * N, N) == "damping"
 
 
-@pytest.mark.parametrize("cut", [1, 8, 40, 3 * 8 * N, 600])
-def test_truncated_trailing_and_foreign_payloads_are_rejected(cut):
+@pytest.mark.parametrize("cut", [1, 8, 40, 3 * 8 * N, 600, len(_state(np.random.default_rng(1)).encode()) - 3])
+def test_truncated_trailing_and_foreign_payloads_are_rejected_by_kind(cut):
     rng = np.random.default_rng(1)
     data = _state(rng).encode()
-    for bad in (data[:-cut], data + b"\0" * cut, _command(rng).encode(), b"garbage"):
-        with pytest.raises(WireError):
+    for kind, bad in (("truncated", data[:-cut]), ("oversized", data + b"\0" * cut),
+                      ("wrong_type", _command(rng).encode()), ("wrong_type", b"garbage"),
+                      ("truncated", b""),
+                      ("truncated", data[:24] + (2 ** 31 - 1).to_bytes(4, "big") + data[28:]),
+                      ("malformed", data[:24] + (2 ** 32 - 1).to_bytes(4, "big") + data[28:])):
+        with pytest.raises(WireError) as err:
             STATE.parse(bad)
+        assert err.value.kind == kind, (kind, str(err.value))

@@ -44,8 +44,10 @@ def test_every_leaf_system_has_a_file_of_its_own_under_systems():
 def test_nothing_in_the_repository_cites_files_outside_it():
     offenders = []
     for f in ROOT.rglob("*"):
-        if not f.is_file() or any(p in f.parts for p in (".git", ".venv", "__pycache__")) \
-                or "egg-info" in str(f) or f.suffix not in (".py", ".md", ".yaml", ".toml", ".sh", ""):
+        rel = f.relative_to(ROOT).parts
+        if not f.is_file() or any(p.startswith(".") and p != ".ci" for p in rel) \
+                or "__pycache__" in rel or "mutants" in rel or "egg-info" in str(f) \
+                or f.suffix not in (".py", ".md", ".yaml", ".toml", ".sh", ""):
             continue
         try:
             text = f.read_text()

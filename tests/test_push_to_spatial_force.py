@@ -7,14 +7,16 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from drake_dcm import robot
+from drake_dcm.robots import load_robot
 from drake_dcm.systems.push_to_spatial_force import PushToSpatialForce
+
+robot = load_robot()     # the shipped humanoid
 
 
 @pytest.fixture(scope="module")
 def plant():
     p = MultibodyPlant(0.0)
-    robot.add_humanoid(p)
+    robot.add_to(p)
     p.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
     p.Finalize()
     return p
@@ -27,7 +29,7 @@ def _out(sys, force):
 
 
 def test_body_point_and_value(plant):
-    torso = plant.GetBodyByName(robot.TORSO_BODY)
+    torso = plant.GetBodyByName(robot.torso_body_name)
     sys = PushToSpatialForce(plant, torso)
     forces = _out(sys, [250.0, -30.0, 5.0])
     assert len(forces) == 1
@@ -47,11 +49,11 @@ def test_the_plant_gains_momentum_at_the_rate_of_the_force():
     CoM accelerates at F / m."""
     b = DiagramBuilder()
     p = MultibodyPlant(0.0)        # a plant of its own: a system belongs to one diagram
-    robot.add_humanoid(p)
+    robot.add_to(p)
     p.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
     p.Finalize()
     p = b.AddSystem(p)
-    torso = p.GetBodyByName(robot.TORSO_BODY)
+    torso = p.GetBodyByName(robot.torso_body_name)
     push = b.AddSystem(PushToSpatialForce(p, torso))
     F = np.array([120.0, 40.0, 0.0])
     src = b.AddSystem(ConstantVectorSource(F))

@@ -73,5 +73,5 @@ def test_command_decoder_rejects_faults(plant, jmap):
         rig.send(m if isinstance(m, bytes) or k >= 8 else faults.with_seq(m, 6 + k))
     np.testing.assert_allclose(rig.out("actuation"), held)
     assert counts(rig.dec.rejection_counts(rig.root)) == {
-        "non_finite": 2, "joint_count": 1, "unknown_joint": 1, "malformed": 4,
-        "duplicate": 1, "out_of_order": 1}
+        "non_finite": 2, "joint_count": 1, "unknown_joint": 1, "malformed": 2,
+        "wrong_type": 1, "truncated": 1, "duplicate": 1, "out_of_order": 1}

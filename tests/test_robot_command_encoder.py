@@ -60,9 +60,16 @@ def test_command_encoder_never_nan_and_clips(plant, jmap):
     enc.GetInputPort("damping").FixValue(ctx, np.full(N, np.inf))
     sim.AdvanceTo(0.0175)
     assert enc.GetOutputPort("lcm_message").Eval(ctx).mode == MODE_DAMPING
+    enc.GetInputPort("damping").FixValue(ctx, np.full(N, 3.0))
+    qd = np.full(N, 0.3)
+    qd[5] = np.nan                                   # a NaN desired position: damping,
+    enc.GetInputPort("desired_positions").FixValue(ctx, qd)      # and the message finite
+    sim.AdvanceTo(0.0195)
+    msg = enc.GetOutputPort("lcm_message").Eval(ctx)
+    assert msg.mode == MODE_DAMPING and np.all(np.isfinite(msg.desired_position))
     lcm.HandleSubscriptions(0)
     msgs = [robot_command_t.decode(d) for d in received]
-    assert len(msgs) >= 15
+    assert len(msgs) >= 17
     assert [m.seq for m in msgs] == sorted({m.seq for m in msgs})       # strictly increasing
     for m in msgs:
         for f in ("feedforward_torque", "desired_position", "desired_velocity", "stiffness",
@@ -92,3 +99,19 @@ def test_tripped_watchdog_sends_damping_with_the_configured_gains(plant, jmap):
     assert list(msg.stiffness) == [0.0] * N and list(msg.feedforward_torque) == [0.0] * N
     np.testing.assert_array_equal(msg.damping, gains)       # names in robot.JOINT_NAMES order
     assert enc.GetOutputPort("nan_count").Eval(ctx)[0] == 0
+
+
+def test_commands_whose_wbc_solve_overran_are_counted(plant):
+    """wbc_overruns: commands whose whole-body QP took longer than the command period."""
+    enc = RobotCommandEncoder(plant, period=0.002)
+    sim = Simulator(enc)
+    ctx = sim.get_mutable_context()
+    enc.GetInputPort("joint_torques").FixValue(ctx, np.zeros(N))
+    status = np.zeros(enc.GetInputPort("wbc_status").size())
+    status[0] = 1.0
+    for k, solve_s in enumerate((0.0005, 0.0025, np.nan, 0.0021, 0.002)):
+        status[1] = solve_s
+        enc.GetInputPort("wbc_status").FixValue(ctx, status)
+        sim.AdvanceTo(0.002 * k + 0.001)
+    assert enc.GetOutputPort("wbc_overruns").Eval(ctx)[0] == 2
+    assert enc.GetOutputPort("nan_count").Eval(ctx)[0] == 0     # (the status is not a command)

@@ -68,14 +68,17 @@ def _faulty(jmap, x):
         ("non_finite", faults.with_value(m, "right_foot_wrench", faults.NAN, 5)),
         ("non_finite", faults.with_value(m, "joint_torque", faults.NAN, 19)),
         ("malformed", faults.with_value(m, "base_orientation", [0.5, 0, 0, 0], None)),
-        ("malformed", faults.wrong_type_bytes()),
-        ("malformed", faults.truncated(m.encode())),
-        ("malformed", m.encode() + b"\x00"),
-        ("malformed", b"garbage"),
+        ("wrong_type", faults.wrong_type_bytes()),
+        ("truncated", faults.truncated(m.encode())),
+        ("truncated", m.encode()[:5]),
+        ("oversized", m.encode() + b"\x00"),
+        ("wrong_type", b"garbage"),
+        ("truncated", m.encode()[:24] + (2 ** 31 - 1).to_bytes(4, "big") + b"\0" * 60),
+        ("malformed", m.encode()[:24] + (-3).to_bytes(4, "big", signed=True) + b"\0" * 60),
     ]
 
 
-@pytest.mark.parametrize("case", range(14))
+@pytest.mark.parametrize("case", range(17))
 def test_invalid_state_rejected_counted_last_valid_held(plant, jmap, case, caplog):
     rig = StateRig(plant)
     x_good, x_bad = make_x(plant, 1), make_x(plant, 2)
@@ -106,7 +109,7 @@ def test_decoder_accepts_decoded_message_objects(plant, jmap):
     dec.GetInputPort("lcm_message").FixValue(ctx, AbstractValue.Make(RawLcmMessage(
         1, faults.wrong_type_bytes())))
     sim.AdvanceTo(0.006)
-    assert dec.rejection_counts(ctx)["malformed"] == 1
+    assert dec.rejection_counts(ctx)["wrong_type"] == 1
 
 
 def test_watchdog_trips_commands_damping_until_rearm(plant, jmap):

@@ -7,7 +7,7 @@ from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.lcm import LcmInterfaceSystem
 from pydrake.systems.primitives import ConstantVectorSource
 
-from drake_dcm import robot
+from drake_dcm.robots import load_robot
 from drake_dcm.lcm_io.joint_map import JointMap, state_bytes
 from drake_dcm.lcm_io.raw import RawLcmMessage, make_raw_publisher, make_raw_subscriber
 from drake_dcm.lcmtypes import robot_state_t
@@ -15,6 +15,8 @@ from drake_dcm.systems.lcm.robot_state_decoder import RobotStateDecoder
 from drake_dcm.systems.lcm.robot_state_encoder import RobotStateEncoder
 
 from lcm_helpers import N, counts, humanoid_plant, make_x
+
+robot = load_robot()     # the shipped humanoid
 
 
 @pytest.fixture(scope="module")
@@ -60,7 +62,7 @@ def test_state_round_trip_through_lcm(plant, jmap):
     assert not counts(dec.rejection_counts(sim.get_context()))
     # the wire message itself: world-frame base, named joints
     msg = enc.GetOutputPort("lcm_message").Eval(enc.GetMyContextFromRoot(sim.get_context()))
-    assert list(msg.joint_name) == robot.JOINT_NAMES
+    assert list(msg.joint_name) == list(robot.joint_names)
     np.testing.assert_array_equal(msg.base_orientation, x[:4])
     np.testing.assert_array_equal(msg.base_angular_velocity, x[27:30])
     np.testing.assert_array_equal(msg.base_linear_velocity, x[30:33])

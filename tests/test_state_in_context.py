@@ -9,10 +9,12 @@ import numpy as np
 import pytest
 from pydrake.systems.analysis import Simulator
 
-from drake_dcm import robot
+from drake_dcm.robots import load_robot
 from drake_dcm.config.load import load_scenario
 from drake_dcm.stations.humanoid_station import build_humanoid
 from drake_dcm.stations.lipm_station import build_lipm
+
+robot = load_robot()     # the shipped humanoid
 
 
 def _state(ports, context) -> np.ndarray:

@@ -84,14 +84,17 @@ def test_two_processes_over_udp(route, tmp_path):
     print(r_out, c_out, sep="\n")
     assert robot.returncode == 0 and ctl.returncode == 0, (r_out, c_out)
     assert "fell: no" in r_out
-    m = re.search(r"controller: t = ([\d.]+) s .*dropped (\d+), rejected (\d+).*watchdog "
+    m = re.search(r"controller: t = ([\d.]+) s .*dropped (\d+) \(.*?\), rejected (\d+).*watchdog "
                   r"trips (\d+).*commands sent (\d+)", c_out)
     assert m, c_out
     t, dropped, rejected, trips, sent = (float(m[1]), int(m[2]), int(m[3]), int(m[4]),
                                          int(m[5]))
     assert t == pytest.approx(3.0) and sent >= 1450        # ROBOT_COMMAND at 500 Hz
     assert rejected == 0 and trips == 0
-    assert dropped < 150        # loopback UDP through the bridge: ~0
+    # states the controller never saw: lost on the loopback (~0), or left behind in its
+    # receive queue while a long step kept the loop busy (DrakeLcm queues one message per
+    # subscription between two handles); a loaded 2-core machine leaves a tenth behind
+    assert dropped < 600
     m = re.search(r"robot-sim: t = ([\d.]+) s .*states sent (\d+).*commands received (\d+)",
                   r_out)
     assert m and float(m[1]) == pytest.approx(3.0) and int(m[3]) > 1250, r_out

@@ -12,9 +12,11 @@ from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from drake_dcm import robot
+from drake_dcm.robots import add_ground, load_robot
 from drake_dcm.config.wbc import WbcParams, walking_wbc_params
 from drake_dcm.systems.whole_body_controller import STATUS_SIZE, WholeBodyController
+
+robot = load_robot()     # the shipped humanoid
 
 G = 9.81
 
@@ -22,7 +24,7 @@ G = 9.81
 @pytest.fixture(scope="module")
 def standing():
     plant = MultibodyPlant(1e-3)
-    robot.add_humanoid(plant)
+    robot.add_to(plant)
     plant.Finalize()
     ctx = plant.CreateDefaultContext()
     robot.standing_posture(plant, ctx)
@@ -57,7 +59,7 @@ def test_ports(standing):
                  "desired_hdot", "desired_h", "contact_schedule", "swing_foot_target"):
         assert wbc.HasInputPort(name)
     assert wbc.GetInputPort("desired_h").size() == 3
-    assert wbc.GetOutputPort("joint_torques").size() == robot.NUM_JOINTS
+    assert wbc.GetOutputPort("joint_torques").size() == robot.num_joints
     assert wbc.GetOutputPort("status").size() == STATUS_SIZE == 5
     assert wbc.GetOutputPort("contact_forces").size() == 24
 
@@ -88,9 +90,9 @@ def test_static_equilibrium(standing):
     tau_g = plant.CalcGravityGeneralizedForces(pc)
     B = plant.MakeActuationMatrix()
     JtF = np.zeros(plant.num_velocities())
-    for i, frame in enumerate(robot.foot_frames(plant)):
+    for i, frame in enumerate(robot.sole_frames(plant)):
         J = plant.CalcJacobianTranslationalVelocity(
-            pc, JacobianWrtVariable.kV, frame, robot.sole_corners(),
+            pc, JacobianWrtVariable.kV, frame, robot.contact_points(),
             plant.world_frame(), plant.world_frame())
         JtF += J.T @ f[12 * i:12 * i + 12]
     residual = M @ sol.vdot + Cv - tau_g - B @ tau - JtF
@@ -100,10 +102,10 @@ def test_static_equilibrium(standing):
     np.testing.assert_allclose(tau, tau_static, atol=0.5)
     # left/right symmetric torques (same sign convention on both legs for pitch)
     for j in ("hip_pitch", "knee", "ankle_pitch"):
-        a = tau[robot.JOINT_NAMES.index("l_" + j)]
-        b = tau[robot.JOINT_NAMES.index("r_" + j)]
+        a = tau[robot.joint_names.index("l_" + j)]
+        b = tau[robot.joint_names.index("r_" + j)]
         assert abs(a - b) < 0.5
-    knee = tau[robot.JOINT_NAMES.index("l_knee")]
+    knee = tau[robot.joint_names.index("l_knee")]
     assert -80.0 < knee < -10.0   # extensor torque holds the bent knee
 
 
@@ -137,8 +139,8 @@ def _closed_loop(com_offset, params=None):
     builder = DiagramBuilder()
     plant, sg = AddMultibodyPlantSceneGraph(builder, 1e-3)
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
-    robot.add_humanoid(plant)
-    robot.add_ground(plant, mu=1.0, scene_graph=sg)
+    robot.add_to(plant)
+    add_ground(plant, mu=1.0, scene_graph=sg)
     plant.Finalize()
     ctx0 = plant.CreateDefaultContext()
     robot.standing_posture(plant, ctx0)
@@ -165,8 +167,8 @@ def _set_source(sim, source, value):
 
 
 def _feet_flat(plant, pctx, tol=3e-3):
-    for frame in robot.foot_frames(plant):
-        p = plant.CalcPointsPositions(pctx, frame, robot.sole_corners(), plant.world_frame())
+    for frame in robot.sole_frames(plant):
+        p = plant.CalcPointsPositions(pctx, frame, robot.contact_points(), plant.world_frame())
         if not np.all(np.abs(p[2]) < tol):
             return False
     return True
@@ -174,7 +176,7 @@ def _feet_flat(plant, pctx, tol=3e-3):
 
 def test_closed_loop_standing_com_shift():
     sim, plant, wbc, pctx, c0, _ = _closed_loop(np.array([0.02, 0.0, 0.0]))
-    pelvis = plant.GetBodyByName(robot.PELVIS_BODY)
+    pelvis = plant.GetBodyByName(robot.base_body_name)
     z0 = pelvis.EvalPoseInWorld(pctx).translation()[2]
     t0 = time.perf_counter()
     sim.AdvanceTo(2.0)
@@ -194,7 +196,7 @@ def test_single_leg_balance():
     """Shift the CoM over the right foot (1.5 s), then lift the left foot 5 cm (1 s)."""
     sim, plant, wbc, pctx, c0, src = _closed_loop(np.array([0.0, -0.10, 0.0]))
     sim.AdvanceTo(1.5)
-    lf, rf = robot.foot_frames(plant)
+    lf, rf = robot.sole_frames(plant)
     p_l0 = lf.CalcPoseInWorld(pctx).translation().copy()
     target = np.zeros(12)
     target[:3] = p_l0 + [0.0, 0.0, 0.05]
@@ -232,7 +234,7 @@ def test_contact_patch_keeps_cop_inside(standing):
     F = sol.forces.reshape(8, 3)
     pts = np.concatenate([plant.CalcPointsPositions(ctx, fr, wbc.contact_points(),
                                                     plant.world_frame()).T
-                          for fr in robot.foot_frames(plant)])
+                          for fr in robot.sole_frames(plant)])
     assert np.all(np.abs(pts[:, 0]) <= half[0] + 1e-6)
     cop_x = float(F[:, 2] @ pts[:, 0] / F[:, 2].sum())
     assert -half[0] - 1e-3 <= cop_x < -0.045          # at the patch's rear edge
@@ -241,7 +243,7 @@ def test_contact_patch_keeps_cop_inside(standing):
 
 def test_posture_reference_follows_height(standing):
     plant, ctx, wbc = standing
-    knee = robot.JOINT_NAMES.index("l_knee")
+    knee = robot.joint_names.index("l_knee")
     q80 = wbc.posture_reference(0.80)
     np.testing.assert_allclose(q80, wbc.q_nominal, atol=1e-6)
     q65 = wbc.posture_reference(0.65)
@@ -258,7 +260,7 @@ def _momentum_rate(plant, wbc, x, forces):
     c = plant.CalcCenterOfMassPositionInWorld(pc)
     F = np.asarray(forces).reshape(2, 4, 3)
     out = np.zeros(3)
-    for i, frame in enumerate(robot.foot_frames(plant)):
+    for i, frame in enumerate(robot.sole_frames(plant)):
         pts = plant.CalcPointsPositions(pc, frame, wbc.contact_points(), plant.world_frame()).T
         out += np.cross(pts - c, F[i]).sum(axis=0)
     return out
@@ -342,7 +344,7 @@ def test_controller_subdiagram_feeds_desired_h():
     plan = FootstepPlan.from_scenario(s)
     height = HeightPlan.from_scenario(s, plan)
     plant = MultibodyPlant(1e-3)
-    robot.add_humanoid(plant)
+    robot.add_to(plant)
     plant.Finalize()
     for use, gain in ((True, 1.0), (False, 0.0)):
         s.humanoid.use_desired_h = use
@@ -373,7 +375,7 @@ def test_swing_knee_is_not_driven_through_its_limit(standing):
     x = plant.GetPositionsAndVelocities(pc)
     c = plant.CalcCenterOfMassPositionInWorld(pc)
     target = np.zeros(12)
-    target[:3] = robot.foot_frames(plant)[0].CalcPoseInWorld(pc).translation() + [0.1, 0.0, 0.0]
+    target[:3] = robot.sole_frames(plant)[0].CalcPoseInWorld(pc).translation() + [0.1, 0.0, 0.0]
     T = 0.05
     bound = 2.0 * (0.0 - 0.0 - T * -2.0) / T ** 2
     acc = {}
@@ -402,7 +404,7 @@ def test_swing_knee_bends_while_its_foot_rises(standing):
     x = plant.GetPositionsAndVelocities(pc)
     c = plant.CalcCenterOfMassPositionInWorld(pc)
     target = np.zeros(12)
-    target[:3] = robot.foot_frames(plant)[0].CalcPoseInWorld(pc).translation() + [0.02, 0.0, 0.01]
+    target[:3] = robot.sole_frames(plant)[0].CalcPoseInWorld(pc).translation() + [0.02, 0.0, 0.01]
     kmin, Tk = 0.2, 0.1
     bound = 2.0 * kmin / Tk ** 2
     acc = {}
@@ -426,7 +428,7 @@ def _walking_inputs(plant, ctx, k, rng):
     c = plant.CalcCenterOfMassPositionInWorld(ctx)
     sched = [(1, 1), (1, 1), (0, 1), (0, 1), (1, 1), (1, 0), (1, 1)][k % 7]
     swing = np.zeros(12)
-    for i, frame in enumerate(robot.foot_frames(plant)):
+    for i, frame in enumerate(robot.sole_frames(plant)):
         swing[6 * i:6 * i + 3] = frame.CalcPoseInWorld(ctx).translation() + [0.02, 0.0, 0.03]
     return x, c + [0.01 * np.sin(k), 0.005 * k, 0.0], np.array(sched, float), swing
 
@@ -504,3 +506,34 @@ def test_drake_backend_agrees(standing):
     np.testing.assert_allclose(b.forces.reshape(8, 3)[:, 2].sum(),
                                a.forces.reshape(8, 3)[:, 2].sum(), rtol=1e-3)
     np.testing.assert_allclose(b.tau, a.tau, atol=0.5)
+
+
+def test_all_joint_limits_stop_an_arm_in_time(standing):
+    """An elbow at its upper stop still moving into it at 2 rad/s, both feet in stance:
+    by default only the swing leg has joint-limit rows and the weak posture task lets the
+    elbow run on; with ``all_joint_limits`` every joint has them and the elbow's
+    acceleration is at most the stop-in-time bound 2 (q_max - q - T v) / T^2 (the WBC's
+    QP then also holds every actuator's torque limit)."""
+    plant, ctx, _ = standing
+    pc = plant.CreateDefaultContext()
+    plant.SetPositionsAndVelocities(pc, plant.GetPositionsAndVelocities(ctx))
+    elbow = plant.GetJointByName("l_elbow")
+    hi = elbow.position_upper_limits()[0]
+    elbow.set_angle(pc, hi)
+    elbow.set_angular_rate(pc, 2.0)
+    x = plant.GetPositionsAndVelocities(pc)
+    c = plant.CalcCenterOfMassPositionInWorld(pc)
+    T = 0.05
+    bound = 2.0 * (hi - hi - T * 2.0) / T ** 2
+    acc, rows = {}, {}
+    for flag in (False, True):
+        wbc = WholeBodyController(plant, mu=0.7, params=WbcParams(joint_limit_horizon=T,
+                                                                   all_joint_limits=flag))
+        sol = wbc.solve(x, c, np.zeros(3), np.zeros(3), np.zeros(3), [1, 1], np.zeros(12))
+        assert sol.ok
+        acc[flag] = sol.vdot[elbow.velocity_start()]
+        rows[flag] = (wbc._m, len(wbc._tau_rows))
+    assert acc[False] > bound + 10.0, acc
+    assert acc[True] < bound + 0.1, acc
+    # 8 torso and arm rows more, and a torque row for each of the 6 arm actuators
+    assert rows[True][0] - rows[False][0] == 8 + 6 and rows[True][1] == robot.num_joints

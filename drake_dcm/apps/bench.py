@@ -1,4 +1,6 @@
-"""`drake-dcm bench` (MPC tick timing).
+"""`drake-dcm bench` (MPC tick timing; ``--controller``: the whole controller,
+:mod:`drake_dcm.apps.bench_controller`; ``--lcm``: the LCM stacks,
+:mod:`drake_dcm.apps.bench_lcm`).
 
 1. Records a closed-loop sequence of (t, com_state) at the MPC tick times from a
    LIPM simulation of the scenario (with its push).
@@ -19,6 +21,8 @@
    tick (builder, constraint/cost values, OSQP update, warm start, OSQP solve,
    projection, extraction; the rest of MpcTick.step is the difference).
 3. Times a 10 s closed-loop LIPM simulation of the scenario (real-time factor).
+4. With ``--robot``: times the scenario's closed loop on that robot's multibody model
+   (real-time factor, WBC solve time per tick).
 
 The horizon time stays the scenario's for every N (only the sampling changes).
 """
@@ -53,13 +57,31 @@ def _positive_ints(text: str, name: str) -> list[int]:
 
 
 def add_parser(sub):
-    p = sub.add_parser("bench", help="time the MPC tick against the naive condensed reference")
+    p = sub.add_parser("bench", help="time the MPC tick against the naive condensed reference "
+                                     "(--controller: the whole controller; --lcm: the LCM "
+                                     "stacks)")
     p.add_argument("--horizons", default="50,100,200", help="horizon samples N, comma-separated")
     p.add_argument("--steps", default="3", help="preview steps m, comma-separated")
-    p.add_argument("--scenario", default="paper_comparison")
+    p.add_argument("--scenario", default=None,
+                   help="default paper_comparison (MPC), paper_fig2 (--controller)")
     p.add_argument("--ticks", type=int, default=300, help="ticks replayed per configuration")
+    p.add_argument("--controller", action="store_true",
+                   help="the controller subdiagram and the controller process's diagram "
+                        "over a recorded humanoid run, and the MPC over a recorded LIPM run: "
+                        "CPU per simulated second, per system")
+    p.add_argument("--states", help="--controller: the humanoid states to replay (a "
+                                    "`simulate --model humanoid --log` file; default: "
+                                    "recorded first)")
+    p.add_argument("--lcm", action="store_true",
+                   help="the LCM stacks between two processes: round trips per second, "
+                        "CPU per message, latency")
+    p.add_argument("--lcm-url", default="udpm://239.255.76.67:7667?ttl=0",
+                   help="--lcm: the URL (default LCM's udpm:// on this host)")
+    p.add_argument("--duration", type=float, default=5.0,
+                   help="--lcm: s of each test (default 5)")
     p.add_argument("--json", help="write the results to this file")
-    from drake_dcm.apps.common import add_set_argument
+    from drake_dcm.apps.common import add_robot_argument, add_set_argument
+    add_robot_argument(p)
     add_set_argument(p)
     p.set_defaults(func=cmd_bench)
     return p
@@ -67,13 +89,8 @@ def add_parser(sub):
 
 def record_states(s):
     """(t (M,), com_state (M, 6)) at the MPC tick times of a closed-loop LIPM run."""
-    from drake_dcm.simulation.lipm import run_lipm
-    run = run_lipm(s)
-    log = run["logs"]["com_state"]
-    ts, xs = log.sample_times(), log.data().T
-    tt = np.arange(0.0, run["t_end"] - 1e-9, s.mpc.period)
-    idx = np.minimum(np.searchsorted(ts, tt - 1e-9), len(ts) - 1)
-    return tt, xs[idx]
+    from drake_dcm.apps.bench_controller import record_lipm_states
+    return record_lipm_states(s)
 
 
 def horizon_time(s) -> float:
@@ -189,14 +206,57 @@ def simulation_timing(s, total: float = 10.0):
                 real_time_factor=float(run["t_end"] / run["wall_time"]))
 
 
+def humanoid_timing(s) -> dict:
+    """Real-time factor and WBC solve time of the scenario's closed loop on the humanoid
+    (``humanoid.robot``), from a full run."""
+    from drake_dcm.config.humanoid import humanoid_scenario
+    from drake_dcm.evaluation.humanoid_metrics import humanoid_summary
+    from drake_dcm.model.gait import FootstepPlan
+    from drake_dcm.simulation.humanoid import run_humanoid
+    log = run_humanoid(s)
+    s_run, notes = humanoid_scenario(s)
+    sm = humanoid_summary(log, FootstepPlan.from_scenario(s_run), s_run, notes)
+    return dict(robot=s.humanoid.robot, recovered=sm["recovered"], fell_at=sm["fell_at"],
+                simulated_s=sm["sim_time_s"], wall_s=sm["wall_time_s"],
+                real_time_factor=sm["realtime_factor"], wbc_solve_ms=sm["wbc_solve_ms"],
+                wbc_solve_cpu_ms=sm["wbc_solve_cpu_ms"], mpc_solve_ms=sm["mpc_solve_ms"])
+
+
 def cmd_bench(args):
     from drake_dcm.apps.common import check_output_path, scenario_with_overrides
     check_output_path(args.json, "--json")
+    if args.lcm:
+        from drake_dcm.apps import bench_lcm
+        from drake_dcm.lcm_io.bus import open_lcm
+        if args.duration <= 0:
+            raise UserError(f"--duration: expected a positive number, got {args.duration}")
+        open_lcm(args.lcm_url)                  # a bad URL is refused before any work
+        res = bench_lcm.run(args.lcm_url, duration=args.duration)
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump(res, fh, indent=2)
+        return 0
+    if args.scenario is None:
+        args.scenario = "paper_fig2" if args.controller else "paper_comparison"
+    if args.controller:
+        from drake_dcm.apps import bench_controller
+        if args.states:
+            from pathlib import Path
+            if not Path(args.states).is_file():
+                raise UserError(f"--states: no such file {args.states!r}")
+        res = bench_controller.run(scenario_with_overrides(args), args.states)
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump(res, fh, indent=2)
+        return 0
     horizons = _positive_ints(args.horizons, "--horizons")
     steps = _positive_ints(args.steps, "--steps")
     if args.ticks <= 0:
         raise UserError(f"--ticks: expected a positive integer, got {args.ticks}")
     s = scenario_with_overrides(args)
+    if args.robot:
+        from drake_dcm.apps.common import check_humanoid_height
+        check_humanoid_height(s)
     for m in steps:         # a configuration the scenario refuses is refused before the recording
         for N in horizons:
             configure(s, N, m)
@@ -240,8 +300,17 @@ def cmd_bench(args):
     sim = simulation_timing(s)
     print(f"closed-loop LIPM simulation of {s.name}: {sim['simulated_s']:.2f} s simulated in "
           f"{sim['wall_s']:.2f} s wall, real-time factor {sim['real_time_factor']:.2f}")
+    hum = None
+    if args.robot:
+        hum = humanoid_timing(s)
+        w, c = hum["wbc_solve_ms"], hum["wbc_solve_cpu_ms"]
+        print(f"closed loop on the {s.humanoid.robot} model: {hum['simulated_s']:.2f} s simulated "
+              f"in {hum['wall_s']:.2f} s wall, real-time factor {hum['real_time_factor']:.2f}; "
+              f"WBC solve median {w['median']:.2f} ms, p95 {w['p95']:.2f} ms, max "
+              f"{w['max']:.2f} ms (thread CPU median {c['median']:.2f} ms); "
+              f"{'recovered' if hum['recovered'] else 'not recovered'}")
     if args.json:
         with open(args.json, "w") as fh:
             json.dump(dict(scenario=s.name, tolerance=TOLERANCE, configurations=rows,
-                           simulation=sim), fh, indent=2)
+                           simulation=sim, humanoid=hum), fh, indent=2)
     return 0

@@ -7,7 +7,7 @@ from pathlib import Path
 
 from drake_dcm.config.load import load_scenario, validate, with_settings
 from drake_dcm.config.scenario import MODES
-from drake_dcm.errors import ConfigError, UserError
+from drake_dcm.errors import UserError
 
 
 def floats(text: str, n: int, name: str) -> list[float]:
@@ -67,9 +67,17 @@ def add_set_argument(p) -> None:
                         "`drake-dcm config` lists the fields)")
 
 
+def add_robot_argument(p) -> None:
+    """``--robot NAME|PATH``: the robot description the humanoid runs (``humanoid.robot``)."""
+    p.add_argument("--robot", help="the humanoid's robot: a shipped description (drake-dcm "
+                                   "robots) or a description YAML path (default: the "
+                                   "scenario's humanoid.robot)")
+
+
 def add_scenario_arguments(p, push_help: str = "push force FX,FY in N") -> None:
     """The scenario and the overrides every simulating command takes."""
     p.add_argument("scenario", help="a shipped scenario name or a YAML path")
+    add_robot_argument(p)
     p.add_argument("--mode", help=f"one of {', '.join(MODES)}")
     p.add_argument("--push", help=push_help)
     p.add_argument("--push-start", type=float)
@@ -80,8 +88,9 @@ def add_scenario_arguments(p, push_help: str = "push force FX,FY in N") -> None:
 def scenario_with_overrides(args):
     """The scenario of ``args.scenario`` with the command-line overrides applied: first
     ``--set`` (in order), then the named options (``--mode``, ``--push``, ...); the
-    result is validated."""
-    s = load_scenario(args.scenario)
+    result is validated. ``--robot`` is applied first: its description's defaults lie
+    under the scenario file's values."""
+    s = load_scenario(args.scenario, robot=getattr(args, "robot", None))
     s = with_settings(s, getattr(args, "set", None) or [])
     if getattr(args, "mode", None):
         if args.mode not in MODES:
@@ -99,22 +108,10 @@ def scenario_with_overrides(args):
 
 
 def check_humanoid_height(s) -> None:
-    """Refuse a scenario whose CoM height the humanoid cannot stand at, before a run
-    builds it: the height it runs at (``height.com_height``, capped by
-    ``humanoid.max_com_height``) must give a standing posture of the shipped model
-    (:func:`drake_dcm.robot.standing_posture`, which raises ValueError otherwise)."""
-    from pydrake.multibody.plant import MultibodyPlant
-
-    from drake_dcm import robot
-    from drake_dcm.config.humanoid import humanoid_scenario
-    run, _ = humanoid_scenario(s)
-    plant = MultibodyPlant(s.sim.plant_period)
-    robot.add_humanoid(plant)
-    plant.Finalize()
-    h = run.height.com_height
-    field = "height.com_height" if h == s.height.com_height else "humanoid.max_com_height"
-    try:
-        robot.standing_posture(plant, plant.CreateDefaultContext(), com_height=h)
-    except ValueError:
-        raise ConfigError(f"{field}: the humanoid cannot stand with its CoM at {h:g} m "
-                          f"(its legs are too short)") from None
+    """Refuse a scenario the humanoid cannot run, before a run builds it: its robot
+    (``humanoid.robot``) must load, its description's names must be in its model and its
+    standing posture must put both soles flat at the scenario's initial stance with the
+    CoM at the height the run starts at (``height.com_height``, capped by
+    ``humanoid.max_com_height``): :func:`drake_dcm.robots.checks.check_robot`."""
+    from drake_dcm.robots.checks import check_robot
+    check_robot(s)

@@ -1,5 +1,6 @@
 """ControllerProcess: the walking controller behind LCM and its loop (start-up, pacing, re-arm,
-counters). Its timeouts, leads and channels are the scenario's ``lcm`` section."""
+real-time accounting, counters). Its timeouts, leads and channels are the scenario's
+``lcm`` section."""
 from __future__ import annotations
 
 import sys
@@ -9,25 +10,38 @@ import numpy as np
 
 from drake_dcm.apps.process_common import CHUNK, PACE_STEP, _cpu_per_sim_s, _ms
 from drake_dcm.errors import UserError
-from drake_dcm.lcm_io.bridge import pump
+from drake_dcm.lcm_io.bus import pump
 from drake_dcm.lcm_io.validation import MODE_NORMAL, Rejected, parse
 from drake_dcm.lcm_io.wire import COMMAND, STATE, WireError
+from drake_dcm.systems.dcm_mpc_controller import STATUS_INDEX
+
+MPC_OVERRUNS = STATUS_INDEX["overruns"]
 
 
 class ControllerProcess:
     """The controller side: build_hardware + its loop (first-state wait, re-arm,
     counters). Usable in-process (``memq://``) by tests: ``wait_first_state``,
     ``advance_to``, ``rearm``, ``counters``. ``scenario.lcm`` gives the channels, the
-    watchdog timeout, ``first_state_timeout``, ``max_lead``, ``start_grace`` and the
-    scenario-name period. ``log`` False (``controller`` without ``--log``): only the
-    logger the counters need. Bus taps (states seen, commands sent, wall-clock
-    latencies) are process bookkeeping, not state of the diagram."""
+    watchdog timeout, ``first_state_timeout``, ``max_lead``, ``start_grace``,
+    ``loop_lag_limit`` and the scenario-name period. ``lcm``: the process's DrakeLcm
+    (:func:`~drake_dcm.lcm_io.bus.open_lcm`); the diagram's ``LcmInterfaceSystem`` pumps it
+    at every step. ``log`` False (``controller`` without ``--log``): only the logger the
+    counters need. Bus taps (states seen, commands sent, wall-clock latencies) and the
+    real-time accounting are process bookkeeping, not state of the diagram.
+
+    Real time. With a ``realtime_rate``, the loop compares its clock with the wall clock
+    after every step: the lag is how far the controller's time is behind the real-time
+    schedule, not counting the wall time it spent waiting for the robot's clock (a
+    robot slower than real time is not the controller's overrun). A step that ends more
+    than ``lcm.loop_lag_limit`` behind is a loop overrun. The count and the lag go out
+    on the status channel (the status encoder's ``loop_status`` input, set by the loop
+    at every poll), with the MPC's and the WBC's own overrun counts."""
 
     def __init__(self, scenario, lcm, auto_rearm=False, realtime_rate=None, scenario_ref=None,
-                 pace_to_robot=None, bridge=None, log=True):
+                 pace_to_robot=None, log=True):
         from pydrake.systems.analysis import Simulator
         from drake_dcm.stations.hardware_station import build_hardware
-        self.lcm, self.bridge = lcm, bridge
+        self.lcm = lcm
         self.scenario_ref = scenario_ref or scenario.name
         self.diagram, self.parts = build_hardware(scenario, lcm, log=log)
         self.config = c = self.parts["scenario"].lcm
@@ -58,12 +72,17 @@ class ControllerProcess:
         self.paced_wall = 0.0          # wall time spent waiting for the robot's clock
         self._meta_t = None            # controller time of the last scenario-name message
         self.wall_start = self.cpu_start = None
+        self.loop_overruns = 0         # loop steps that ended > loop_lag_limit behind
+        self.loop_lag = 0.0            # s, the last step's lag behind real time
+        self.loop_lag_max = 0.0
+        st = self.parts["io"]["systems"].get("status_encoder")
+        self._status = (st, st.GetMyMutableContextFromRoot(self.root)) if st else None
 
     # -- bus taps ---------------------------------------------------------------
     def _on_state(self, data):
-        # the wire layout only: the decoder validates and decodes the newest state
+        # the header only: the decoder validates and decodes the newest state
         try:
-            (utime, seq), *_ = STATE.parse(data)
+            utime, seq = STATE.header(data)
         except WireError:       # counted by the decoder
             return
         self.state_seqs.append(seq)
@@ -110,7 +129,7 @@ class ControllerProcess:
                                     f"{timeout:g} s (is robot-sim running on the same LCM URL?)")
                 if interrupt is not None and interrupt.hit:
                     raise KeyboardInterrupt
-                pump(self.lcm, self.bridge, 10)
+                pump(self.lcm, 10)
             data, self._first = self._first, None
             try:
                 (utime, _), n, block, _, _ = parse(STATE, data)
@@ -128,8 +147,14 @@ class ControllerProcess:
         self.started = True
         self.wall_start = time.monotonic()
         self.cpu_start = time.process_time()
+        self._t_start = self.root.get_time()
 
     # -- running ----------------------------------------------------------------
+    def first_command_time(self) -> float:
+        """Controller time at which the first command has been published."""
+        from drake_dcm.stations.lcm_interface import COMMAND_PUBLISH_PHASE
+        return COMMAND_PUBLISH_PHASE * self.parts["encoder"].period
+
     def tripped(self) -> bool:
         return self.decoder.is_tripped(self.root)
 
@@ -146,6 +171,10 @@ class ControllerProcess:
             self.trips.append(mem.last_trip_time)
 
     def _poll(self):
+        if self._status is not None:
+            st, ctx = self._status
+            st.GetInputPort("loop_status").FixValue(
+                ctx, [float(self.loop_overruns), self.loop_lag])
         if self._meta_t is None or \
                 self.root.get_time() - self._meta_t >= self.config.scenario_period:
             self._publish_scenario_name()
@@ -175,10 +204,23 @@ class ControllerProcess:
             last = self.last_state_wall if self.last_state_wall is not None else t0
             if time.monotonic() - last > limit:
                 break
-            pump(self.lcm, self.bridge, 1)
+            pump(self.lcm, 1)
         self.paced_wall += time.monotonic() - t0
 
+    def _account(self):
+        """The lag behind real time after a step, and the loop-overrun count."""
+        if not self.realtime_rate or self.wall_start is None:
+            return
+        wall = time.monotonic() - self.wall_start - self.paced_wall
+        lag = wall * self.realtime_rate - (self.root.get_time() - self._t_start)
+        self.loop_lag = max(lag, 0.0)
+        if lag > self.config.loop_lag_limit:
+            self.loop_overruns += 1
+            self.loop_lag_max = max(self.loop_lag_max, lag)
+
     def advance_to(self, t, interrupt=None):
+        """Run the controller's clock to ``t`` (the diagram's LcmInterfaceSystem handles
+        the bus at every step)."""
         step = PACE_STEP if self.pace_to_robot else CHUNK
         next_poll = self.root.get_time()
         while self.root.get_time() < t - 1e-9:
@@ -186,8 +228,8 @@ class ControllerProcess:
                 return False
             if self.pace_to_robot:
                 self._pace()
-            pump(self.lcm, self.bridge)
             self.sim.AdvanceTo(min(t, self.root.get_time() + step))
+            self._account()
             if self.root.get_time() >= next_poll - 1e-9:
                 self._poll()
                 next_poll = self.root.get_time() + CHUNK
@@ -221,7 +263,17 @@ class ControllerProcess:
                     state_age=age,
                     realtime_factor=self.root.get_time() / max(wall, 1e-9),
                     cpu_per_sim_s=_cpu_per_sim_s(self),
-                    paced_wall_s=self.paced_wall)
+                    paced_wall_s=self.paced_wall, loop_overruns=self.loop_overruns,
+                    loop_lag_max_s=self.loop_lag_max, **self.overruns())
+
+    def overruns(self) -> dict:
+        """The MPC's and the WBC's overrun counts (their status, in the Context)."""
+        ctl = self.parts["controller_diagram"]
+        cctx = ctl.GetMyContextFromRoot(self.root)
+        mpc = ctl.GetOutputPort("mpc_status").Eval(cctx)
+        enc = self.parts["encoder"]
+        return dict(mpc_overruns=int(mpc[MPC_OVERRUNS]),
+                    wbc_overruns=int(enc._mem(enc.GetMyContextFromRoot(self.root)).late_count))
 
     def print_counters(self, file=sys.stdout):
         c = self.counters()
@@ -229,12 +281,15 @@ class ControllerProcess:
         print(f"controller: t = {c['t']:.3f} s (real-time factor {c['realtime_factor']:.2f}, "
               f"CPU {c['cpu_per_sim_s']:.2f} s per s); "
               f"states seen {c['states_seen']}, accepted {c['states_accepted']} (the rest "
-              f"superseded by a newer one before use), dropped {c['dropped']}, rejected "
+              f"superseded by a newer one before use), dropped {c['dropped']} (never seen: "
+              f"lost, or left in the receive queue while the loop was busy), rejected "
               f"{sum(rej.values())} {rej}; watchdog trips "
               f"{c['watchdog_trips']} at {c['trip_times']} s, re-arms {c['rearms']}, "
               f"tripped now {int(c['tripped_now'])}; commands sent {c['commands_sent']} "
               f"(damping {c['commands_damping']}, non-finite {c['nan_commands']}, clipped "
-              f"{c['clipped_commands']})", file=file)
+              f"{c['clipped_commands']}); overruns: MPC {c['mpc_overruns']}, WBC "
+              f"{c['wbc_overruns']}, loop {c['loop_overruns']} (largest lag "
+              f"{1e3 * c['loop_lag_max_s']:.1f} ms)", file=file)
         print(f"controller: state receipt -> command sent (wall): {_ms(c['latency_wall'])}; "
               f"age of the state used (controller time): {_ms(c['state_age'])}; waited "
               f"{c['paced_wall_s']:.2f} s (wall) for the robot's clock", file=file)

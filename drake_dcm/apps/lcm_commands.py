@@ -12,8 +12,9 @@ the LCM interface in place of the plant.
                        [--mpc-time-limit S] [--realtime-rate R] [--log ctl.npz]
   drake-dcm plot-log   run.lcmlog --plot out.png [--scenario SCENARIO]
 
-Both also take ``--mode``, ``--push/--push-start/--push-duration`` (robot-sim
-applies the push) and ``--set PATH=VALUE`` (any scenario field).
+Both also take ``--robot NAME|PATH`` (the robot description, ``humanoid.robot``: the
+joint names the messages carry), ``--mode``, ``--push/--push-start/--push-duration``
+(robot-sim applies the push) and ``--set PATH=VALUE`` (any scenario field).
 
 Configuration. The LCM URL, the channels, the timeouts, the periods and the pacing
 leads are the scenario's ``lcm`` section (:class:`drake_dcm.config.lcm.LcmConfig`;
@@ -42,13 +43,21 @@ clock, the commands' utime; it stops waiting after ``lcm.sync_timeout`` of wall 
 without progress): the pair then runs at the pace of the slower process, for machines
 that cannot run the controller in real time.
 
-Transport. Off ``memq://`` each process talks to the network through
-:class:`~drake_dcm.lcm_io.bridge.LcmBridge`, drained each step (``udpm://``:
-:mod:`drake_dcm.lcm_io.udp`, LCM's wire format on plain sockets; other URLs: python
-lcm), because ``DrakeLcm.HandleSubscriptions`` takes one datagram per call and loses
-messages at 1 kHz when the loop is busy. The bus taps only check the messages' wire
-layout and read their header fields (:mod:`drake_dcm.lcm_io.wire`); the decoders
-validate and decode.
+Transport. Each process has one Drake ``DrakeLcm`` on the URL (``udpm://``: liblcm's UDP
+multicast, which reassembles fragmented messages; ``memq://`` in one process), which
+the diagram's ``LcmInterfaceSystem`` pumps at every simulator step
+(:mod:`drake_dcm.lcm_io.bus`; ``drake-dcm bench --lcm`` measured it against python lcm
+and a hand-written socket transport, :mod:`drake_dcm.apps.bench_lcm`). The bus taps only
+read the messages' header fields (:mod:`drake_dcm.lcm_io.wire`); the decoders validate
+and decode.
+
+Real time. The controller counts, and sends on ``lcm.status_channel``
+(``controller_status_t``): MPC ticks longer than ``mpc.solver.time_limit``
+(``mpc_overruns``), commands whose whole-body QP took longer than the command period
+(``wbc_overruns``), and loop steps that ended more than ``lcm.loop_lag_limit`` behind
+real time (``loop_overruns``, with the current lag in ``loop_lag``); it keeps sending
+commands and status while it is behind. The WBC's iteration cap is
+``humanoid.wbc.max_iter``.
 
 Faults (robot side, on the ROBOT_STATE stream): ``--drop`` a random fraction of the
 messages (seeded by ``--seed``), ``--latency`` a fixed delay, ``--cut-start /
@@ -73,7 +82,8 @@ from __future__ import annotations
 
 import sys
 
-from drake_dcm.apps.common import (add_set_argument, check_humanoid_height, check_output_path,
+from drake_dcm.apps.common import (add_robot_argument, add_set_argument,
+                                   check_humanoid_height, check_output_path,
                                    scenario_with_overrides)
 from drake_dcm.apps.controller_process import ControllerProcess
 from drake_dcm.apps.process_common import COUNTER_LOG_PERIOD, _Interrupt
@@ -81,7 +91,7 @@ from drake_dcm.apps.robot_sim_process import RobotSimProcess
 from drake_dcm.config.fields import check_bounds
 from drake_dcm.config.lcm import LcmConfig
 from drake_dcm.errors import ConfigError, UserError
-from drake_dcm.lcm_io.bridge import open_lcm
+from drake_dcm.lcm_io.bus import open_lcm
 
 _DEFAULT = LcmConfig()
 
@@ -130,9 +140,8 @@ def cmd_controller(args) -> int:
     s = controller_scenario(args)
     check_humanoid_height(s)
     c = s.lcm
-    lcm, bridge = open_lcm(c.url, inbound=(c.state_channel, c.rearm_channel), outbound=tuple(
-        ch for ch in (c.command_channel, c.status_channel, c.scenario_channel) if ch))
-    proc = ControllerProcess(s, lcm, bridge=bridge, auto_rearm=args.auto_rearm,
+    lcm = open_lcm(c.url)
+    proc = ControllerProcess(s, lcm, auto_rearm=args.auto_rearm,
                              realtime_rate=args.realtime_rate, scenario_ref=args.scenario,
                              log=bool(args.log))
     duration = _duration(args, proc)
@@ -164,10 +173,10 @@ def cmd_robot_sim(args) -> int:
         raise UserError(f"--drop: expected a fraction in [0, 1), got {args.drop}")
     if args.latency < 0 or args.cut_duration < 0:
         raise UserError("--latency and --cut-duration must be >= 0")
-    lcm, bridge = open_lcm(c.url, inbound=(c.command_channel,), outbound=(c.state_channel,))
+    lcm = open_lcm(c.url)
     faults = StreamFaults(drop=args.drop, latency=args.latency, cut_start=args.cut_start,
                           cut_duration=args.cut_duration, seed=args.seed)
-    proc = RobotSimProcess(s, lcm, bridge=bridge, faults=faults,
+    proc = RobotSimProcess(s, lcm, faults=faults,
                            realtime_rate=args.realtime_rate,
                            log_period=None if args.log else COUNTER_LOG_PERIOD,
                            log=bool(args.log), sync=args.sync)
@@ -193,6 +202,7 @@ def cmd_robot_sim(args) -> int:
 
 def _common(p):
     p.add_argument("scenario", help="a shipped scenario name or a YAML path")
+    add_robot_argument(p)
     p.add_argument("--lcm-url", help=f"LCM URL (default: the scenario's lcm.url, "
                                      f"{_DEFAULT.url} unless it sets one; memq:// is "
                                      "in-process only)")

@@ -4,7 +4,8 @@ lcm-logger file of a controller / robot run.
 The log is read with ``lcm.EventLog``; ``ROBOT_STATE`` (robot_state_t) and
 ``CONTROLLER_STATUS`` (controller_status_t) are decoded with the package's types.
 CoM, CoM velocity and the sole positions come from the robot states through the
-humanoid model (a foot is drawn where its sole is within 1 cm of the ground); the
+robot's model (``--robot``, else the scenario's, or the shipped robot whose joints the
+states name; a foot is drawn where its sole is within 1 cm of the ground); the
 DCM is ``c + cdot / omega(t)`` with the scenario's height plan. CoP, CMP, Hdot,
 the adjusted footsteps and the MPC solve times are the controller's (status at
 100 Hz, interpolated onto the robot times): the robot stream carries no measured
@@ -48,11 +49,11 @@ def read_lcm_log(path: str, channels: LcmConfig | None = None):
 
 def log_from_messages(states, statuses, scenario) -> tuple[dict, object]:
     """The plot_run log dict (and the FootstepPlan) from decoded messages."""
-    from drake_dcm import robot
     from drake_dcm.config.humanoid import humanoid_scenario
     from drake_dcm.model.gait import FootstepPlan
     from drake_dcm.model.height import HeightPlan
     from drake_dcm.lcm_io.joint_map import JointMap
+    from drake_dcm.robots import load_robot
     from drake_dcm.stations.hardware_station import controller_plant
     if not states:
         raise UserError(f"no {scenario.lcm.state_channel} messages in the log")
@@ -62,7 +63,7 @@ def log_from_messages(states, statuses, scenario) -> tuple[dict, object]:
     plant = controller_plant(s)
     ctx = plant.CreateDefaultContext()
     jm = JointMap(plant)
-    feet = robot.foot_frames(plant)
+    feet = load_robot(s.humanoid.robot).sole_frames(plant)
     # one sample per robot utime (the hold re-sends t = 0), in seq order
     by_t = {}
     for m in sorted(states, key=lambda m: m.seq):
@@ -121,6 +122,17 @@ def log_from_messages(states, statuses, scenario) -> tuple[dict, object]:
     return log, plan
 
 
+def _robot_of(states, s):
+    """The shipped robot whose joints the log's states name, when the scenario's robot is
+    not it (None: the scenario's robot, or no shipped robot matches)."""
+    from drake_dcm.config.robot_description import shipped_robots
+    from drake_dcm.robots import load_robot
+    names = set(states[0].joint_name)
+    if set(load_robot(s.humanoid.robot).joint_names) == names:
+        return None
+    return next((n for n in shipped_robots() if set(load_robot(n).joint_names) == names), None)
+
+
 def cmd_plot_log(args) -> int:
     from drake_dcm.apps.common import check_output_path, check_plot_path
     check_plot_path(args.plot, "--plot")
@@ -134,6 +146,9 @@ def cmd_plot_log(args) -> int:
         raise UserError(f"the log names no scenario (no {channels.scenario_channel} "
                         "message): pass --scenario")
     s = given if given is not None else load_scenario(meta)
+    robot = args.robot or (_robot_of(states, s) if states else None)
+    if robot is not None:
+        s = load_scenario(args.scenario or meta, robot=robot)
     log, plan = log_from_messages(states, statuses, s)
     trips = int(np.sum(np.diff(np.concatenate([[0], log["watchdog_state"]])) > 0.5))
     print(f"plot-log: {args.logfile}: {len(states)} robot states over {log['t'][-1]:.3f} s, "
@@ -154,6 +169,8 @@ def add_parser(sub):
     p.add_argument("--plot", help="write the plots (.png)")
     p.add_argument("--scenario", help="the scenario of the run (default: from the log's "
                                       f"{LcmConfig().scenario_channel} channel)")
+    p.add_argument("--robot", help="the robot of the run (default: the scenario's, or the "
+                                   "shipped robot whose joints the log's states name)")
     p.add_argument("--title", help="plot title")
     p.add_argument("--npz", help="also write the rebuilt log (.npz)")
     p.set_defaults(func=cmd_plot_log)

@@ -9,9 +9,8 @@ import time
 
 import numpy as np
 
-from drake_dcm import robot
 from drake_dcm.apps.process_common import FALL_CHECK_PERIOD, PACE_STEP, _cpu_per_sim_s, _ms
-from drake_dcm.lcm_io.bridge import pump
+from drake_dcm.lcm_io.bus import pump
 from drake_dcm.lcm_io.joint_map import state_bytes
 from drake_dcm.lcm_io.raw import RawLcmMessage
 from drake_dcm.lcm_io.wire import COMMAND, WireError
@@ -20,11 +19,12 @@ SEND_TIMES_KEPT = 20000     # states whose send time is kept for the latency mea
 
 
 def set_standing_start(parts, root_context):
-    """The standing start of run_humanoid: nominal stance at the scenario's CoM height.
-    Returns the plant's context."""
-    plant = parts["plant"]
+    """The standing start of run_humanoid: the robot's nominal stance at the scenario's
+    CoM height. Returns the plant's context."""
+    plant, s = parts["plant"], parts["scenario"]
     pctx = plant.GetMyMutableContextFromRoot(root_context)
-    robot.standing_posture(plant, pctx, com_height=parts["scenario"].height.com_height)
+    parts["robot"].standing_posture(plant, pctx, com_height=s.height.com_height,
+                                    feet_x=s.gait.left_foot[0])
     return pctx
 
 
@@ -33,16 +33,18 @@ class RobotSimProcess:
     fall monitor, counters). ``scenario.lcm`` gives the channels, the command timeout,
     ``hold_resend_period``, ``max_lag`` (plus the faults' latency) and
     ``sync_timeout``. ``log`` False (``robot-sim`` without ``--log``): no probe and
-    no plant-side loggers, so no :meth:`log`. Bus taps and the states' wall-clock send
-    times are process bookkeeping, not state of the diagram."""
+    no plant-side loggers, so no :meth:`log`. ``lcm``: the process's DrakeLcm
+    (:func:`~drake_dcm.lcm_io.bus.open_lcm`), pumped by the diagram's LcmInterfaceSystem
+    at every step. Bus taps and the states' wall-clock send times are process
+    bookkeeping, not state of the diagram."""
 
     def __init__(self, scenario, lcm, faults=None, realtime_rate=None, log_period=None,
-                 bridge=None, sync=False, log=True):
+                 sync=False, log=True):
         from pydrake.systems.analysis import Simulator
         from pydrake.systems.framework import EventStatus
         from drake_dcm.stations.hardware_station import build_robot_sim
         from drake_dcm.simulation.humanoid import _fallen
-        self.lcm, self.bridge = lcm, bridge
+        self.lcm = lcm
         self.send_wall = {}             # state utime -> wall time it was sent
         self._send_order = collections.deque()
         self.diagram, self.parts = build_robot_sim(scenario, lcm, faults=faults,
@@ -53,8 +55,8 @@ class RobotSimProcess:
         self.root = self.sim.get_mutable_context()
         self.pctx = set_standing_start(self.parts, self.root)
         plant = self.parts["plant"]
-        pelvis = plant.GetBodyByName(robot.PELVIS_BODY)
-        torso = plant.GetBodyByName(robot.TORSO_BODY)
+        pelvis = self.parts["robot"].base_body(plant)
+        torso = self.parts["robot"].torso_body(plant)
         verdict = self.parts["scenario"].humanoid.verdict
         self.fell_at = None
         check = dict(next=0.0)
@@ -119,7 +121,7 @@ class RobotSimProcess:
             self.hold_sent += 1
             self.lcm.Publish(self.config.state_channel, state_bytes(
                 self._encoder().jmap, self._x0, 0, self.hold_sent))
-            pump(self.lcm, self.bridge, int(round(1e3 * wait_s)))
+            pump(self.lcm, int(round(1e3 * wait_s)))
         return self._first_command
 
     def _encoder(self):
@@ -154,7 +156,6 @@ class RobotSimProcess:
         while self.root.get_time() < t - 1e-9 and self.fell_at is None:
             if interrupt is not None and interrupt.hit:
                 return False
-            pump(self.lcm, self.bridge)
             if self.sync:
                 self._sync()
             self.sim.AdvanceTo(min(t, self.root.get_time() + PACE_STEP))
@@ -170,7 +171,7 @@ class RobotSimProcess:
         while self.root.get_time() - self.answered_time > self.max_lag:
             if self.answered_wall is None or time.monotonic() - self.answered_wall > limit:
                 break
-            pump(self.lcm, self.bridge, 1)
+            pump(self.lcm, 1)
         self.synced_wall += time.monotonic() - t0
 
     def log(self) -> dict:

@@ -3,9 +3,9 @@
 or the defaults), unit and description."""
 from __future__ import annotations
 
-from drake_dcm.apps.common import add_set_argument
+from drake_dcm.apps.common import add_robot_argument, add_set_argument
 from drake_dcm.config.fields import describe
-from drake_dcm.config.load import load_scenario, shipped_scenarios, with_settings
+from drake_dcm.config.load import load_scenario, shipped_scenarios, switch_robot, with_settings
 from drake_dcm.config.scenario import Scenario
 
 
@@ -34,9 +34,13 @@ def config_table(s, width: int = 24) -> str:
 
 
 def cmd_config(args) -> int:
-    s = load_scenario(args.scenario) if args.scenario else Scenario()
+    if args.scenario:
+        s = load_scenario(args.scenario, robot=args.robot)
+    else:
+        s = Scenario() if args.robot is None else switch_robot(Scenario(), args.robot)
     s = with_settings(s, args.set or [])
     print(f"# {args.scenario if args.scenario else 'defaults'}"
+          f"{' on ' + s.humanoid.robot if args.robot else ''}"
           f"{' with ' + ', '.join(args.set) if args.set else ''}")
     print(config_table(s))
     return 0
@@ -47,5 +51,6 @@ def add_parser(sub):
     p = sub.add_parser("config", help="every configuration field: value, unit, description")
     p.add_argument("scenario", nargs="?", help="a shipped scenario name or a YAML path "
                                                "(default: the defaults)")
+    add_robot_argument(p)
     add_set_argument(p)
     p.set_defaults(func=cmd_config)

@@ -44,7 +44,15 @@ def run_humanoid_cli(s: Scenario, args) -> int:
         save_log(args.log, log)
     if args.plot:
         from drake_dcm.evaluation.plots import plot_run
-        plot_run(log, plan, args.plot, title=f"{s.name} [humanoid, {s.mpc.mode}] push {s.push.force} N")
+        plot_run(log, plan, args.plot, title=f"{s.name} [humanoid, {s_run.humanoid.robot}, "
+                                             f"{s.mpc.mode}] push {s.push.force} N")
+    diagnosis = None
+    if getattr(args, "diagnose", False):
+        from drake_dcm.evaluation.humanoid_diagnostics import diagnose
+        from drake_dcm.robots import load_robot
+        from drake_dcm.stations.hardware_station import controller_plant
+        diagnosis = diagnose(log, plan, load_robot(s_run.humanoid.robot), controller_plant(s_run))
+        sm["diagnosis"] = diagnosis
     if args.json:
         print(dumps(sm))
     else:
@@ -64,6 +72,9 @@ def run_humanoid_cli(s: Scenario, args) -> int:
               f"max {1e3 * co['max']:.1f} mm, p95 {1e3 * co['p95']:.1f} mm")
         for n in notes:
             print("  note: " + n)
+        if diagnosis is not None:
+            from drake_dcm.evaluation.humanoid_diagnostics import format_diagnosis
+            print(format_diagnosis(diagnosis))
     return 0
 
 
@@ -77,4 +88,7 @@ def add_parser(sub):
     sim.add_argument("--json", action="store_true", help="print one JSON object")
     sim.add_argument("--meshcat", action="store_true", help="humanoid: serve a live Meshcat")
     sim.add_argument("--html", help="humanoid: write the Meshcat replay as one HTML file")
+    sim.add_argument("--diagnose", action="store_true",
+                     help="humanoid: print what went wrong and when (joint and torque limits, "
+                          "contacts, CoP, momentum and DCM tracking)")
     sim.set_defaults(func=cmd_simulate)

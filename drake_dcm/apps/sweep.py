@@ -330,6 +330,8 @@ class Sweep:
                    modes=self.modes, directions=self.directions, starts=self.starts,
                    cases=sorted(self.done.values(), key=lambda c: (c["mode"], c["direction"],
                                                                    c["start"], c["force"])))
+        if self.model == "humanoid":
+            doc["robot"] = self.s.humanoid.robot
         if table is not None:
             doc["table"] = table
             doc["elapsed_s"] = elapsed
@@ -346,6 +348,9 @@ def load_resume(path: str, s, model) -> dict:
         if doc.get("scenario") != s.name or doc.get("model") != model:
             raise UserError(f"--resume: {path} is a sweep of {doc.get('scenario')!r} "
                              f"({doc.get('model')}), not {s.name!r} ({model})")
+        if model == "humanoid" and doc.get("robot", "humanoid") != s.humanoid.robot:
+            raise UserError(f"--resume: {path} is a sweep on the robot "
+                            f"{doc.get('robot', 'humanoid')!r}, not {s.humanoid.robot!r}")
         done = {}
         for c in cases:
             case = Case(str(c["mode"]), str(c["direction"]), float(c["start"]), float(c["force"]))
@@ -448,6 +453,8 @@ def cmd_sweep(args) -> int:
 def add_parser(sub):
     p = sub.add_parser("sweep", help="largest recovered push per mode and direction")
     p.add_argument("scenario")
+    from drake_dcm.apps.common import add_robot_argument
+    add_robot_argument(p)
     p.add_argument("--model", choices=("lipm", "humanoid"), default="lipm")
     p.add_argument("--modes", default=",".join(MODES))
     p.add_argument("--directions", default="fwd,back,left,right")

@@ -5,12 +5,15 @@ description, its unit and its bounds live in one place. :func:`check_bounds` wal
 loaded configuration and raises :class:`~drake_dcm.errors.ConfigError` naming the first
 field outside its bounds (``mpc.horizon_samples: must be <= 1000, got 100000``);
 :func:`describe` lists the fields with their values (``drake-dcm config``).
+:func:`check_fields` checks raw YAML against a dataclass schema, naming the first field
+that does not fit (unknown, or of the wrong type).
 """
 from __future__ import annotations
 
 import dataclasses as dc
 import json
 import math
+import typing
 
 from drake_dcm.errors import ConfigError
 
@@ -110,3 +113,60 @@ def describe(obj, path: str = "") -> list[tuple[str, str, str, str]]:
             continue
         out.append((where, _text(v), f.metadata.get("unit", ""), f.metadata.get("doc", "")))
     return out
+
+
+def _number(where, value, integer: bool):
+    """``value`` as a number of the field ``where``: an int or float, or a text that reads
+    as one (YAML 1.1 reads ``1e9`` as text)."""
+    if isinstance(value, str):
+        try:
+            value = float(value.strip())
+        except ValueError:
+            kind = "an integer" if integer else "a number"
+            raise ConfigError(f"{where}: expected {kind}, got {value!r}") from None
+        if integer and value.is_integer() and abs(value) < 2 ** 53:
+            value = int(value)
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{where}: expected {'an integer' if integer else 'a number'}, "
+                          f"got {value!r}")
+    if integer and not isinstance(value, int):
+        raise ConfigError(f"{where}: expected an integer, got {value!r}")
+    return value
+
+
+def check_fields(schema, data, path: str = ""):
+    """``data`` (raw YAML) checked against ``schema``; numbers given as text converted.
+    Raises ConfigError naming the first field that does not fit."""
+    hints = typing.get_type_hints(schema)
+    if not isinstance(data, dict):
+        raise ConfigError(f"{path or 'scenario'}: expected a mapping, got {data!r}")
+    out = {}
+    for key, value in data.items():
+        where = f"{path}.{key}" if path else str(key)
+        if key not in hints:
+            raise ConfigError(f"{where}: unknown field (known: {', '.join(hints)})")
+        out[key] = _check_value(hints[key], value, where)
+    return out
+
+
+def _check_value(t, value, where):
+    origin = typing.get_origin(t)
+    if dc.is_dataclass(t):
+        return check_fields(t, value, where)
+    if origin is list:
+        (item,) = typing.get_args(t)
+        if not isinstance(value, list):
+            raise ConfigError(f"{where}: expected a list, got {value!r}")
+        return [_check_value(item, v, f"{where}[{i}]") for i, v in enumerate(value)]
+    if t is float:
+        return float(_number(where, value, integer=False))
+    if t is int:
+        return _number(where, value, integer=True)
+    if t is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"{where}: expected true or false, got {value!r}")
+        return value
+    if t is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"{where}: expected text, got {value!r}")
+    return value

@@ -1,7 +1,9 @@
 """The multibody humanoid's configuration: its walking controller and its verdict.
 
 ``humanoid:`` in a scenario. The defaults are the shipped humanoid's
-(``drake_dcm/models/humanoid.sdf``) and what docs/RESULTS.md reports.
+(``drake_dcm/models/humanoid.sdf``) and what docs/RESULTS.md reports; a scenario on another
+robot (``humanoid.robot``) takes the robot-specific ones from its description
+(:func:`drake_dcm.config.robot_description.scenario_defaults`).
 """
 
 import copy
@@ -55,6 +57,10 @@ class HumanoidVerdict:
 @dc.dataclass
 class Humanoid:
     """The multibody humanoid: plant contact, walking controller and verdict."""
+    robot: str = param("humanoid", "the robot: a shipped description's name (drake-dcm robots) "
+                       "or a description YAML path; its description gives the defaults of "
+                       "wbc, max_com_height, swing.apex and touchdown_depth, verdict's fall "
+                       "thresholds and lcm's damping")
     max_com_height: float = param(0.80, "a scenario asking for a higher CoM runs at this height "
                                   "(bent knees)", unit="m", gt=0.1)
     ground_friction: float = param(0.8, "Coulomb friction of the ground", gt=0.0)
@@ -78,12 +84,33 @@ class Humanoid:
 
 
 def humanoid_scenario(s):
-    """A copy of the scenario ``s`` the humanoid can run, and notes on what was changed."""
+    """A copy of the scenario ``s`` the humanoid can run, and notes on what was changed:
+    the CoM height capped at ``humanoid.max_com_height``; the MPC's sole (``robot.foot_*``)
+    and upper-body budget (``robot.hdot_max``, ``robot.h_max``) capped at the robot's
+    (its description's ``sole`` and ``upper_body``); a note when ``robot.mass`` is more
+    than 5 % off the model's."""
+    from drake_dcm.robots import load_robot
     s = copy.deepcopy(s)
     notes = []
+    robot = load_robot(s.humanoid.robot)
     top = s.humanoid.max_com_height
     if s.height.com_height > top + 1e-9:
         notes.append(f"height.com_height {s.height.com_height} m is not reachable with bent "
-                     f"knees by the humanoid model; run at {top} m")
+                     f"knees by the {robot.name} model; run at {top} m")
         s.height.com_height = top
+    sole = robot.description.sole
+    hdot_max, h_max = robot.upper_body_budget()
+    for field, cap, what in (("foot_length", sole.length, "its sole is"),
+                             ("foot_width", sole.width, "its sole is"),
+                             ("hdot_max", hdot_max, "its upper body's budget is"),
+                             ("h_max", h_max, "its upper body's budget is")):
+        value = getattr(s.robot, field)
+        if value > cap + 1e-9:
+            notes.append(f"robot.{field} {value:g} is more than the {robot.name} has ({what} "
+                         f"{cap:g}); the MPC plans with {cap:g}")
+            setattr(s.robot, field, float(cap))
+    m = robot.mass()
+    if abs(s.robot.mass - m) > 0.05 * m:
+        notes.append(f"robot.mass {s.robot.mass:g} kg: the {robot.name} model weighs "
+                     f"{m:.1f} kg (the MPC's eq. 7 CMP offset scales with 1 / mass)")
     return s, notes

@@ -36,6 +36,10 @@ class LcmConfig:
     mpc_time_limit: float = param(0.0015, "controller: wall-clock limit of an MPC solve, set as "
                                   "its mpc.solver.time_limit (0: none)", unit="s", ge=0.0,
                                   le=10.0)
+    # two command periods at the WBC's 500 Hz: a step this late has missed a command
+    loop_lag_limit: float = param(0.004, "controller: a loop step that ends more than this "
+                                  "behind real time counts as a loop overrun (on the status "
+                                  "channel)", unit="s", gt=0.0, le=10.0)
     first_state_timeout: float = param(30.0, "controller: wait this long (wall) for the first "
                                        "state", unit="s", gt=0.0)
     max_lead: float = param(0.002, "controller: its clock may lead the newest robot state by "

@@ -7,9 +7,16 @@ the wrong type is reported by its path (``mpc.horizon_samples: expected an integ
 Numbers written in exponent notation without a decimal point (``1e9``), which YAML 1.1
 reads as text, are accepted as numbers. :func:`validate` then checks the bounds every
 field declares and the rules between fields.
+
+The robot a scenario runs on (``humanoid.robot``, or ``robot=`` / ``--robot``) lays its
+description's defaults under the file's values (:func:`scenario_layers`): a field the
+file does not set takes the robot's value (``--set humanoid.robot=...``:
+:func:`switch_robot`). Robot descriptions are read with the same field checks
+(:func:`drake_dcm.config.robot_description.load_description`).
 """
 from __future__ import annotations
 
+import copy
 import dataclasses as dc
 import typing
 from importlib import resources
@@ -17,66 +24,12 @@ from pathlib import Path
 
 from pydrake.common.yaml import yaml_dump, yaml_load_data, yaml_load_typed
 
-from drake_dcm.config.fields import check_bounds
+from drake_dcm.config.fields import _check_value, check_bounds, check_fields
+from drake_dcm.config.robot_description import (DEFAULT_ROBOT, description_path,
+                                                load_description, robot_ref,
+                                                scenario_defaults)
 from drake_dcm.config.scenario import Scenario
 from drake_dcm.errors import ConfigError
-
-
-def _number(where, value, integer: bool):
-    """``value`` as a number of the field ``where``: an int or float, or a text that reads
-    as one (YAML 1.1 reads ``1e9`` as text)."""
-    if isinstance(value, str):
-        try:
-            value = float(value.strip())
-        except ValueError:
-            kind = "an integer" if integer else "a number"
-            raise ConfigError(f"{where}: expected {kind}, got {value!r}") from None
-        if integer and value.is_integer() and abs(value) < 2 ** 53:
-            value = int(value)
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{where}: expected {'an integer' if integer else 'a number'}, "
-                          f"got {value!r}")
-    if integer and not isinstance(value, int):
-        raise ConfigError(f"{where}: expected an integer, got {value!r}")
-    return value
-
-
-def check_fields(schema, data, path: str = ""):
-    """``data`` (raw YAML) checked against ``schema``; numbers given as text converted.
-    Raises ConfigError naming the first field that does not fit."""
-    hints = typing.get_type_hints(schema)
-    if not isinstance(data, dict):
-        raise ConfigError(f"{path or 'scenario'}: expected a mapping, got {data!r}")
-    out = {}
-    for key, value in data.items():
-        where = f"{path}.{key}" if path else str(key)
-        if key not in hints:
-            raise ConfigError(f"{where}: unknown field (known: {', '.join(hints)})")
-        out[key] = _check_value(hints[key], value, where)
-    return out
-
-
-def _check_value(t, value, where):
-    origin = typing.get_origin(t)
-    if dc.is_dataclass(t):
-        return check_fields(t, value, where)
-    if origin is list:
-        (item,) = typing.get_args(t)
-        if not isinstance(value, list):
-            raise ConfigError(f"{where}: expected a list, got {value!r}")
-        return [_check_value(item, v, f"{where}[{i}]") for i, v in enumerate(value)]
-    if t is float:
-        return float(_number(where, value, integer=False))
-    if t is int:
-        return _number(where, value, integer=True)
-    if t is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(f"{where}: expected true or false, got {value!r}")
-        return value
-    if t is str:
-        if not isinstance(value, str):
-            raise ConfigError(f"{where}: expected text, got {value!r}")
-    return value
 
 
 def validate(s: Scenario) -> Scenario:
@@ -118,6 +71,7 @@ def validate(s: Scenario) -> Scenario:
     if abs(round(hm.wbc_period / s.sim.plant_period) * s.sim.plant_period - hm.wbc_period) > 1e-9:
         raise ConfigError(f"humanoid.wbc_period: must be a multiple of sim.plant_period "
                           f"({s.sim.plant_period:g} s), got {hm.wbc_period:g}")
+    description_path(hm.robot)
     if hm.wbc.contact_half_size and len(hm.wbc.contact_half_size) != 2:
         raise ConfigError(f"humanoid.wbc.contact_half_size: expected [] or [x, y], got "
                           f"{hm.wbc.contact_half_size}")
@@ -143,9 +97,30 @@ def scenario_path(name_or_path: str) -> Path:
     return candidate
 
 
-def load_scenario(name_or_path: str) -> Scenario:
+def _merge(base: dict, over: dict) -> dict:
+    """``over`` laid on ``base`` (mappings merged key by key, anything else replaced)."""
+    out = dict(base)
+    for k, v in over.items():
+        out[k] = _merge(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) \
+            else v
+    return out
+
+
+def scenario_layers(ref: str, field: str = "humanoid.robot") -> dict:
+    """The raw scenario mapping a robot lays under a scenario file: its description's
+    defaults (:func:`~drake_dcm.config.robot_description.scenario_defaults`) and
+    ``humanoid.robot`` itself."""
+    ref = robot_ref(ref, field)
+    d, _ = load_description(ref, field)
+    layer = scenario_defaults(d)
+    layer["humanoid"]["robot"] = ref
+    return layer
+
+
+def load_scenario(name_or_path: str, robot: str | None = None) -> Scenario:
     """The scenario of a shipped name or a YAML file, checked (ConfigError naming the
-    file or the field otherwise)."""
+    file or the field otherwise). ``robot``: a robot description (name or path) in place
+    of the file's ``humanoid.robot``; its defaults lie under the file's values."""
     path = scenario_path(name_or_path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -160,7 +135,14 @@ def load_scenario(name_or_path: str) -> Scenario:
         msg = " ".join(str(e).split())
         raise ConfigError(f"scenario {path}: not valid YAML: {msg}") from None
     raw = check_fields(Scenario, raw)
-    s = yaml_load_typed(schema=Scenario, data=yaml_dump(raw)) if raw else Scenario()
+    field = "humanoid.robot"
+    if robot is not None:
+        raw = _merge(raw, {"humanoid": {"robot": robot}})
+        field = "--robot"
+    layers = scenario_layers(raw.get("humanoid", {}).get("robot", DEFAULT_ROBOT), field)
+    raw = _merge(layers, raw)
+    raw["humanoid"]["robot"] = layers["humanoid"]["robot"]
+    s = yaml_load_typed(schema=Scenario, data=yaml_dump(raw))
     if not s.name:
         s.name = path.stem
     return validate(s)
@@ -211,5 +193,33 @@ def with_settings(s: Scenario, settings) -> Scenario:
                               f"({path}.{dc.fields(t)[0].name}=...)")
         if t is str and not isinstance(raw, str) and not isinstance(raw, (dict, list)):
             raw = text.strip()
+        if path == "humanoid.robot":
+            switch_robot(s, _check_value(t, raw, path))
+            continue
         setattr(obj, leaf, _typed(t, _check_value(t, raw, path)))
     return validate(s)
+
+
+def _leaves(layer: dict, prefix: str = ""):
+    for k, v in layer.items():
+        where = f"{prefix}.{k}" if prefix else k
+        if isinstance(v, dict):
+            yield from _leaves(v, where)
+        else:
+            yield where, v
+
+
+def switch_robot(s: Scenario, ref: str) -> Scenario:
+    """``s`` (changed) on the robot ``ref``: each field the old robot's description sets
+    and ``s`` holds at that robot's value takes the new robot's value; a field set to
+    something else keeps it."""
+    old = dict(_leaves(scenario_layers(s.humanoid.robot)))
+    new = dict(_leaves(scenario_layers(ref)))
+    for where, value in new.items():
+        *parents, leaf = where.split(".")
+        obj = s
+        for name in parents:
+            obj = getattr(obj, name)
+        if where == "humanoid.robot" or getattr(obj, leaf) == old.get(where):
+            setattr(obj, leaf, copy.deepcopy(value))
+    return s

@@ -68,6 +68,10 @@ class WbcParams:
                                   "(0: off; needs joint_limit_horizon > 0)", unit="rad", ge=0.0)
     swing_knee_horizon: float = param(0.1, "time the swing-knee bound gives the knee to bend",
                                       unit="s", gt=0.0)
+    all_joint_limits: bool = param(False, "every joint's position limits (as the swing leg's, "
+                                   "joint_limit_horizon) at all times and every actuator's "
+                                   "torque limit in the QP; false: the swing leg's positions and "
+                                   "the legs' and torso's torques only (arms clipped)")
     # regularisation and fallback
     w_vdot: float = param(1e-4, "regularisation of the accelerations", ge=0.0)
     w_force: float = param(1e-6, "regularisation of the contact forces", ge=0.0)

@@ -3,7 +3,6 @@ from __future__ import annotations
 
 import numpy as np
 
-from drake_dcm import robot
 from drake_dcm.config.lcm import LcmConfig
 from drake_dcm.lcmtypes import robot_state_t
 from drake_dcm.lcm_io.validation import Rejected
@@ -14,17 +13,23 @@ class JointMap:
     """Index maps between the named joint arrays of the messages and the plant.
 
     For ``names[i]``: ``q_index[i]`` / ``v_index[i]`` its position / velocity index in
-    the plant's q / v, ``u_index[i]`` its actuator index. ``limits`` are the effort
-    limits in actuator order. ``base_q`` / ``base_v`` are the first indices of the
-    floating base (pelvis) in q / v, or None for a fixed-base plant.
+    the plant's q / v, ``u_index[i]`` its actuator index; ``joint_names`` None: the
+    joints of the plant's actuators, in actuator order (the robot description's
+    ``joint_names``). ``limits`` are the effort limits in actuator order. ``base_q`` /
+    ``base_v`` are the first indices of the floating base (``base_body``; None: the
+    plant's one floating body) in q / v, or None for a fixed-base plant.
 
     Immutable after construction except for a cache: :meth:`wire_order` remembers the
     index maps of the joint-name blocks it has seen (a pure function of the block).
     """
 
     def __init__(self, plant, model_instance=None, joint_names=None,
-                 base_body: str = robot.PELVIS_BODY):
-        self.names = tuple(joint_names if joint_names is not None else robot.JOINT_NAMES)
+                 base_body: str | None = None):
+        if joint_names is None:
+            idx = plant.GetJointActuatorIndices() if model_instance is None else \
+                plant.GetJointActuatorIndices(model_instance)
+            joint_names = [plant.get_joint_actuator(i).joint().name() for i in idx]
+        self.names = tuple(joint_names)
         self.name_set = frozenset(self.names)
         if len(self.name_set) != len(self.names):
             raise ValueError("repeated joint name in joint_names")
@@ -51,8 +56,12 @@ class JointMap:
         self._orders = {}       # cache: name block -> wire_order's result
         self.limits = np.asarray(plant.GetEffortUpperLimits(), dtype=float)
         self.limits = np.where(np.isfinite(self.limits), self.limits, np.inf)
-        body = get(plant.GetBodyByName, base_body)
-        if body.is_floating_base_body():
+        if base_body is not None:
+            body = get(plant.GetBodyByName, base_body)
+        else:
+            floating = sorted(plant.GetFloatingBaseBodies())
+            body = plant.get_body(floating[0]) if len(floating) == 1 else None
+        if body is not None and body.is_floating_base_body():
             self.base_q = body.floating_positions_start()
             self.base_v = self.nq + body.floating_velocities_start_in_v()
         else:
@@ -97,14 +106,18 @@ class JointMap:
         return (self.q_index[order], self.nq + self.v_index[order], self.u_index[order])
 
 
-def default_damping_gains(config=None, joint_names=None):
-    """Damping gains (N.m.s/rad) of the safe DAMPING mode, in ``joint_names`` order:
-    ``config.damping_leg`` on the leg joints, ``config.damping_upper`` on the others
-    (``config``: the scenario's :class:`~drake_dcm.config.lcm.LcmConfig`, default its
-    defaults)."""
+def default_damping_gains(config=None, joint_names=None, robot=None):
+    """Damping gains (N.m.s/rad) of the safe DAMPING mode, in ``joint_names`` order
+    (default: the robot's ``joint_names``): ``config.damping_leg`` on the robot's leg
+    joints, ``config.damping_upper`` on the others (``config``: the scenario's
+    :class:`~drake_dcm.config.lcm.LcmConfig`, default its defaults, which the robot
+    description sets; ``robot``: a :class:`~drake_dcm.robots.robot.Robot`, default the
+    shipped humanoid)."""
+    from drake_dcm.robots import load_robot
     c = config if config is not None else LcmConfig()
-    names = joint_names if joint_names is not None else robot.JOINT_NAMES
-    return np.array([c.damping_leg if n[2:] in robot.LEG_JOINTS else c.damping_upper
+    robot = robot if robot is not None else load_robot()
+    names = joint_names if joint_names is not None else robot.joint_names
+    return np.array([c.damping_leg if robot.is_leg_joint(n) else c.damping_upper
                      for n in names])
 
 

@@ -1,10 +1,14 @@
 """What the LCM decoders reject, and how they count it.
 
-A message of the wrong type (fingerprint mismatch), a truncated one, a wrong joint count, an
-unknown or repeated joint name, a NaN or inf anywhere, or an out-of-order / duplicate ``seq``
-is rejected: not forwarded (the last valid value is held), counted per kind (the
-order :data:`REJECT_KINDS`) and logged once per kind (python ``logging``: when the kind's
-count in the decoder's state was 0, so a cloned Context logs as its original would).
+A message of another type on the channel (fingerprint mismatch), a truncated one, an
+oversized one (more bytes than its own layout holds; a robot message fits one datagram,
+so a fragmented one that liblcm reassembled is caught here or by its joint count), a
+wrong joint count, an unknown or repeated joint name, a NaN or inf anywhere, another
+malformed field (a bad quaternion, a name that is not utf-8, an unknown mode) or an
+out-of-order / duplicate ``seq`` is rejected: not forwarded (the last valid value is
+held), counted per kind (the order :data:`REJECT_KINDS`) and logged once per kind (python
+``logging``: when the kind's count in the decoder's state was 0, so a cloned Context logs
+as its original would).
 """
 from __future__ import annotations
 
@@ -20,7 +24,10 @@ logger = logging.getLogger("drake_dcm.lcm")
 
 #: Kinds of rejected messages, the order of every ``rejection_counts`` port.
 REJECT_KINDS = ("out_of_order", "duplicate", "malformed", "non_finite",
-                "joint_count", "unknown_joint")
+                "joint_count", "unknown_joint", "wrong_type", "truncated", "oversized")
+#: The kinds of a payload that does not decode as its type at all (controller_status_t's
+#: ``rejected_malformed`` is their sum).
+UNDECODABLE = ("malformed", "wrong_type", "truncated", "oversized")
 N_KINDS = len(REJECT_KINDS)
 KIND_INDEX = {k: i for i, k in enumerate(REJECT_KINDS)}
 
@@ -60,13 +67,13 @@ def parse(layout, payload):
         except Exception as e:  # noqa: BLE001 - inconsistent array lengths, bad types
             raise Rejected("malformed", f"cannot encode ({type(e).__name__}: {e})") from None
     if not isinstance(payload, (bytes, bytearray)):
-        raise Rejected("malformed", f"expected {layout.lcm_type.__name__}, "
-                                     f"got {type(payload).__name__}")
+        kind = "wrong_type" if hasattr(payload, "_get_packed_fingerprint") else "malformed"
+        raise Rejected(kind, f"expected {layout.lcm_type.__name__}, "
+                             f"got {type(payload).__name__}")
     try:
         return layout.parse(payload)
     except WireError as e:
-        raise Rejected("malformed", f"cannot decode as {layout.lcm_type.__name__} "
-                                     f"({e})") from None
+        raise Rejected(e.kind, f"cannot decode as {layout.lcm_type.__name__} ({e})") from None
 
 
 def check_finite(layout, values, n):

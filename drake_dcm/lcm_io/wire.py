@@ -25,7 +25,13 @@ _F8 = np.dtype(">f8")
 
 
 class WireError(ValueError):
-    """The payload is not a well-formed message of the layout's type."""
+    """The payload is not a well-formed message of the layout's type. ``kind``:
+    ``wrong_type`` (another type's fingerprint), ``truncated`` (shorter than the message
+    it starts), ``oversized`` (longer than it) or ``malformed`` (a negative count)."""
+
+    def __init__(self, kind: str, detail: str):
+        super().__init__(detail)
+        self.kind = kind
 
 
 def name_block(names) -> bytes:
@@ -64,8 +70,13 @@ class Layout:
         self._last = (None, b"")        # cache: (n, name block) of the last parse
 
     def _unpack_head(self, data) -> tuple:
-        if data[:8] != self.fingerprint or len(data) < 8 + self._head.size:
-            raise WireError(f"not a {self.lcm_type.__name__}")
+        if data[:8] != self.fingerprint:
+            if len(data) < 8 and self.fingerprint.startswith(bytes(data)):
+                raise WireError("truncated", "truncated in the fingerprint")
+            raise WireError("wrong_type", f"not a {self.lcm_type.__name__} (fingerprint "
+                                          f"{bytes(data[:8]).hex() or 'none'})")
+        if len(data) < 8 + self._head.size:
+            raise WireError("truncated", "truncated in the header")
         return self._head.unpack_from(data, 8)
 
     def header(self, data) -> tuple:
@@ -78,8 +89,12 @@ class Layout:
         None). WireError on a wrong fingerprint, a truncated payload or trailing bytes."""
         *head, n = self._unpack_head(data)
         if n < 0:
-            raise WireError(f"negative joint count {n}")
+            raise WireError("malformed", f"negative joint count {n}")
         start = 8 + self._head.size
+        # each joint takes at least a 5-byte name and its float64s: a count the payload
+        # cannot hold is cut off here, before a long walk through the names
+        if n * (5 + 8 * self.per_joint) + 8 * self.fixed > len(data) - start:
+            raise WireError("truncated", f"{len(data)} bytes cannot hold {n} joints")
         last_n, block = self._last
         if n == last_n and data.startswith(block, start):
             off = start + len(block)
@@ -89,15 +104,18 @@ class Layout:
                 for _ in range(n):
                     off += 4 + struct.unpack_from(">I", data, off)[0]
             except struct.error:
-                raise WireError("truncated joint names") from None
+                raise WireError("truncated", "truncated in the joint names") from None
             if off > len(data):
-                raise WireError("truncated joint names")
+                raise WireError("truncated", "truncated in the joint names")
             block = bytes(data[start:off])
             self._last = (n, block)
         count = self.per_joint * n + self.fixed
         end = off + 8 * count + (self._tail.size if self._tail else 0)
         if len(data) != end:
-            raise WireError("truncated" if len(data) < end else "trailing bytes after the message")
+            if len(data) < end:
+                raise WireError("truncated", f"{len(data)} bytes, the message needs {end}")
+            raise WireError("oversized", f"{len(data)} bytes, {len(data) - end} after the "
+                                         "end of the message")
         values = np.frombuffer(data, _F8, count, off).astype(float)
         tail = self._tail.unpack_from(data, end - self._tail.size)[0] if self._tail else None
         return tuple(head), n, block, values, tail

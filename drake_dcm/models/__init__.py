@@ -1,4 +1,4 @@
-"""Robot descriptions shipped with drake_dcm."""
+"""Robot models shipped with drake_dcm (their descriptions: ``drake_dcm/config/robots``)."""
 from pathlib import Path
 
 

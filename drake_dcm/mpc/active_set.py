@@ -37,6 +37,32 @@ import numpy as np
 import qdldl
 import scipy.sparse as sp
 
+try:
+    # scipy's own kernels behind ``M @ x`` (the same arithmetic, without the operator's
+    # per-call dispatch, which costs as much as the product at these sizes)
+    from scipy.sparse._sparsetools import csc_matvec as _csc_matvec
+    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
+except ImportError:                               # pragma: no cover - other scipy layouts
+    _csc_matvec = _csr_matvec = None
+
+
+def csc_times(M: sp.csc_matrix, x: np.ndarray) -> np.ndarray:
+    """``M @ x`` of a CSC matrix (bit for bit: scipy's kernel, called directly)."""
+    if _csc_matvec is None:
+        return M @ x
+    out = np.zeros(M.shape[0])
+    _csc_matvec(M.shape[0], M.shape[1], M.indptr, M.indices, M.data, x, out)
+    return out
+
+
+def csr_times(M: sp.csr_matrix, x: np.ndarray) -> np.ndarray:
+    """``M @ x`` of a CSR matrix (bit for bit, as :func:`csc_times`)."""
+    if _csr_matvec is None:
+        return M @ x
+    out = np.zeros(M.shape[0])
+    _csr_matvec(M.shape[0], M.shape[1], M.indptr, M.indices, M.data, x, out)
+    return out
+
 
 def _csc_from_entries(rows, cols, shape):
     """A CSC pattern from (row, col) entries and, per entry, its position in the data
@@ -56,12 +82,13 @@ class ActiveSetQP:
     ``sigma``: the primal regularisation; ``delta``: the dual regularisation of the kept
     rows (its inverse on the dropped ones); ``refine``: iterative-refinement steps per
     factorisation. The object holds only the fixed pattern, its orderings and the last
-    factorisation, all rewritten by every :meth:`solve`: a solve depends on its
-    arguments alone."""
+    factorisation (a cache: rewritten by a solve whose matrix differs from it, kept by one
+    whose matrix is the same): a solve depends on its arguments alone."""
 
     def __init__(self, P: sp.csc_matrix, A: sp.csc_matrix, groups=(), sigma: float = 1e-9,
                  delta: float = 1e-9, refine: int = 1):
         self.sigma, self.delta, self.refine = float(sigma), float(delta), int(refine)
+        self._inv_delta = 1.0 / self.delta
         n, m = A.shape[1], A.shape[0]
         self.n, self.m = n, m
         P, A = sp.csc_matrix(P), sp.csc_matrix(A)
@@ -78,6 +105,12 @@ class ActiveSetQP:
         self._posD = pos[nP + n + nA:]
         self._base = np.zeros(K.nnz)
         self._base[pos[nP:nP + n]] = self.sigma
+        # Every entry of K is one of P's, A's or the D diagonal (P's diagonal holds the
+        # sigma one) when P has its whole diagonal: then a factorisation writes them
+        # all and needs no reset to the base first.
+        self._baseP = self._base[self._posP].copy()
+        self._covered = np.unique(np.concatenate([self._posP, self._posA, self._posD])).size \
+            == K.nnz
         # K' in CSR shares K's arrays: K s + K' s + w s is then the exact KKT matrix's
         # product, [P z + A'y, A z], with w = [-diag(P) - 2 sigma, 2 d] taking out the
         # diagonal counted twice and the regularisation.
@@ -91,6 +124,7 @@ class ActiveSetQP:
         # solver]; () is K itself
         self._variants = {(): [None, None, K, None]}
         self._cur = None
+        self._last = None           # cache: (out, d, Ax, Px) of the factorisation held
 
     def _variant(self, out: tuple) -> list:
         v = self._variants.get(out)
@@ -110,10 +144,22 @@ class ActiveSetQP:
         return v
 
     def _factor(self, Px, Ax, d, out: tuple = ()):
-        """Factorise the KKT matrix for the diagonal d, without the groups ``out``."""
+        """Factorise the KKT matrix for the diagonal d, without the groups ``out``. The
+        same matrix as the last one's (the same values, bit for bit: common when the
+        guess holds and the tick's data repeat, e.g. without step adjustment) is
+        factorised already: K, the diagonal weights and the factorisation are kept."""
+        last = self._last
+        if last is not None and last[0] == out and np.array_equal(last[1], d) and \
+                np.array_equal(last[2], Ax) and np.array_equal(last[3], Px):
+            self._cur = self._variants[out]
+            return
+        self._last = None           # (until the factorisation below has succeeded)
         data = self.K.data          # (shared with the CSR transpose: written in place)
-        data[:] = self._base
-        data[self._posP] += Px
+        if self._covered:
+            data[self._posP] = self._baseP + Px
+        else:
+            data[:] = self._base
+            data[self._posP] += Px
         data[self._posA] = Ax
         data[self._posD] = -d
         n, w = self.n, self._w
@@ -126,6 +172,7 @@ class ActiveSetQP:
             v[3] = qdldl.Solver(v[2], upper=True)
         else:
             v[3].update(v[2], upper=True)
+        self._last = (out, d.copy(), np.array(Ax, dtype=float), np.array(Px, dtype=float))
 
     def _solve_kkt(self, rhs):
         """The last factorisation's solve, with zero multipliers on the rows left out."""
@@ -145,13 +192,15 @@ class ActiveSetQP:
         ``time.perf_counter()`` ``deadline``."""
         n, K, KT, w = self.n, self.K, self._KT, self._w
         eq = lo == hi
+        neq = ~eq
         A = self._A
         A.data = Ax
-        Az = A @ z
-        low = (Az - lo < -y) & ~eq
-        upp = (hi - Az < y) & ~eq & ~low
+        Az = csc_times(A, z)
+        low = (Az - lo < -y) & neq
+        upp = (hi - Az < y) & neq & ~low
         rhs = np.empty(n + self.m)
         rhs[:n] = -q
+        lo_tol, hi_tol = lo - tol, hi + tol
         zs, ys = z, y
         for it in range(1, max_iter + 1):
             if deadline is not None and time.perf_counter() >= deadline:
@@ -161,19 +210,21 @@ class ActiveSetQP:
             b = np.where(upp, hi, lo)
             rhs[n:] = np.where(keep, b, 0.0)
             out = tuple(i for i, g in enumerate(self._groups) if not keep[g].any())
-            self._factor(Px, Ax, np.where(keep, self.delta, 1.0 / self.delta), out)
+            self._factor(Px, Ax, np.where(keep, self.delta, self._inv_delta), out)
             s = self._solve_kkt(rhs)
-            for _ in range(self.refine + 1):
-                s[n:][drop] = 0.0            # the dropped rows' multipliers are zero
-                r = K @ s + KT @ s + w * s   # [P z + A'y, A z]
-                if _ == self.refine:
+            sy = s[n:]
+            for k in range(self.refine + 1):
+                sy[drop] = 0.0               # the dropped rows' multipliers are zero
+                # [P z + A'y, A z]
+                r = csc_times(K, s) + csr_times(KT, s) + w * s
+                if k == self.refine:
                     break
                 r = rhs - r
                 r[n:][drop] = 0.0
                 s += self._solve_kkt(r)
-            zs, ys, Az = s[:n], s[n:], r[n:]
-            enter_lo = drop & (Az < lo - tol)
-            enter_hi = drop & (Az > hi + tol)
+            zs, ys, Az = s[:n], sy, r[n:]
+            enter_lo = drop & (Az < lo_tol)
+            enter_hi = drop & (Az > hi_tol)
             leave = (low & (ys > tol)) | (upp & (ys < -tol))
             if not (enter_lo.any() or enter_hi.any() or leave.any()):
                 stat = np.abs(r[:n] + q).max()

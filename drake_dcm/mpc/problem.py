@@ -246,18 +246,29 @@ class ProblemBuilder:
         return (1.0 - s) * self._ph_from[ph] + s * self._ph_to[ph], ph
 
     @staticmethod
-    def _dcm_reference(Ad, Bd, Tk, R):
-        """The backward DCM recursion of eq. (4), exact for a piecewise-linear CoP
-        reference, xi_k = (xi_{k+1} + b_k) / E_k with xi_N = R_N, for every column of
-        R ((N+1, c), the reference at samples 0..N); returns samples 1..N, (N, c).
-
-        Closed form: with C_k = prod_{i>=k} 1/E_i, xi_k = C_k (R_N + sum_{j>=k} b_j / C_{j+1})."""
+    def _dcm_factors(Ad, Bd, Tk):
+        """What :meth:`_dcm_reference` needs of the discretisation: (E - 1, F, C, T_k)
+        as columns, with E_k = Ad_k[xi, xi], F_k = -Bd_k[xi, cop_dot] and
+        C_k = prod_{i>=k} 1/E_i (C_N = 1)."""
         N = Tk.size
         E = Ad[:, 0, 0]
         F = -Bd[:, 0, 1]
-        b = R[:-1] * (E - 1.0)[:, None] + ((R[1:] - R[:-1]) / Tk[:, None]) * F[:, None]
         C = np.ones(N + 1)
         C[:-1] = np.cumprod((1.0 / E)[::-1])[::-1]
+        return (E - 1.0)[:, None], F[:, None], C, Tk[:, None]
+
+    @staticmethod
+    def _dcm_reference(Ad, Bd, Tk, R, factors=None):
+        """The backward DCM recursion of eq. (4), exact for a piecewise-linear CoP
+        reference, xi_k = (xi_{k+1} + b_k) / E_k with xi_N = R_N, for every column of
+        R ((N+1, c), the reference at samples 0..N); returns samples 1..N, (N, c).
+        ``factors``: :meth:`_dcm_factors` of (Ad, Bd, Tk), where the caller has them.
+
+        Closed form: with C_k = prod_{i>=k} 1/E_i, xi_k = C_k (R_N + sum_{j>=k} b_j / C_{j+1})."""
+        N = Tk.size
+        Em1, F, C, Tc = factors if factors is not None else \
+            ProblemBuilder._dcm_factors(Ad, Bd, Tk)
+        b = R[:-1] * Em1 + ((R[1:] - R[:-1]) / Tc) * F
         S = np.zeros((N, R.shape[1]))
         S[:-1] = np.cumsum((b[1:] / C[2:, None])[::-1], axis=0)[::-1]
         return C[1:, None] * (R[N] + S)
@@ -324,8 +335,10 @@ class ProblemBuilder:
         touched = np.any(wf != 0.0, axis=0)
         Rw = np.zeros((N + 1, m))
         Rw[:, T["slot_cols"]] = W[:, T["slot_idx"]]
+        factors = None if self._dcm_matrix is not None else \
+            self._dcm_factors(Ad, Bd, self.Tk)
         Xw = self._dcm_matrix @ Rw if self._dcm_matrix is not None else \
-            self._dcm_reference(Ad, Bd, self.Tk, Rw)
+            self._dcm_reference(Ad, Bd, self.Tk, Rw, factors)
         sup = self._ph_sup[ph[1:]]
         touchdown_k = np.full(m, -1, dtype=int)
         iu = T["iu"]
@@ -340,13 +353,18 @@ class ProblemBuilder:
         w1 = float(h.omega(t + dt))
         at_tick = dict(omega=float(h.omega(t)), c=h.g / (h.g + float(h.zdd(t + 0.5 * dt))),
                        z1=float(h.z(t + dt)), zd1=float(h.zd(t + dt)), w1=w1)
-        hit = dict(times=times, Ad=Ad, Bd=Bd, T=T, Wf=wf[:, touched], height=at_tick,
+        hit = dict(times=times, Ad=Ad, Bd=Bd, dcm_factors=factors, T=T, Wf=wf[:, touched],
+                   height=at_tick,
                    fixed_cols=T["fixed_idx"][touched], Rw=Rw, Xw=Xw,
                    sup=sup, groups=dsp_groups(sup[:self.K]), touchdown_k=touchdown_k)
         if len(self._time_memo) < self._time_memo_cap:
             self._time_memo[key] = hit
         self._time_last = (key, hit)
         return hit
+
+    def discretisations(self):
+        """The (Ad, Bd) of every memoised tick, in time order."""
+        return [(hit["Ad"], hit["Bd"]) for _, hit in sorted(self._time_memo.items())]
 
     def warm_up(self, t_end: float) -> None:
         """Fill the :meth:`time_part` memo for the ticks 0, period, ... up to t_end."""
@@ -375,7 +393,7 @@ class ProblemBuilder:
         if self._dcm_matrix is not None:
             xr0 = self._dcm_matrix @ r0
         else:
-            xr0 = self._dcm_reference(tp["Ad"], tp["Bd"], self.Tk, r0)
+            xr0 = self._dcm_reference(tp["Ad"], tp["Bd"], self.Tk, r0, tp["dcm_factors"])
         # Support bounds per axis at samples 1..N (the lower / upper foot of the support).
         # Stacked [lower, upper] (2, N, 2): the foot whose edge bounds each sample per axis.
         sup = tp["sup"]                                  # (N, 2) foothold indices
@@ -405,6 +423,16 @@ class ProblemBuilder:
             hull_n=hull[0], hull_w=hull[1], hull_lo=hull[2], hull_hi=hull[3])
 
 
+def _replace(d: TickData, **changes) -> TickData:
+    """``dataclasses.replace`` of a TickData, without re-running ``__init__`` over every
+    field (a tick calls it once; the field checks cost more than the fields)."""
+    out = object.__new__(TickData)
+    out.__dict__.update(d.__dict__)
+    out.__dict__.update(changes)
+    out.__post_init__()
+    return out
+
+
 def fold_fixed_slots(d: TickData) -> TickData:
     """The same problem with every footstep slot fixed and folded into the constants.
 
@@ -423,7 +451,7 @@ def fold_fixed_slots(d: TickData) -> TickData:
         bound += np.where(has, P[np.maximum(slot, 0), np.arange(2)[None, :]], 0.0)
     shift = np.einsum("kia,ia->k", d.hull_w, P)
     none = np.full_like(d.lo_slot, FREE)
-    return dc.replace(
+    return _replace(
         d, slot_step=np.zeros(0, dtype=int), slot_fixed=np.zeros((0, 2)), slot_nominal=np.zeros((0, 2)),
         r0=d.r0 + d.Rw @ P, Rw=np.zeros((d.Rw.shape[0], 0)), xr0=d.xr0 + d.Xw @ P,
         Xw=np.zeros((d.Xw.shape[0], 0)), lo=lo, lo_slot=none, hi=hi, hi_slot=none.copy(),

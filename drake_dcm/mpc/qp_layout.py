@@ -22,6 +22,9 @@ from drake_dcm.mpc.problem import TickData
 
 INF = np.inf
 DYN = (XI, X, H)          # state components with a dynamics row (cop, hd: integrals of u)
+# Discretisations whose dynamics rows are memoised (one per tick of a run whose height
+# changes, ~15 kB each at N = 100: the ProblemBuilder's own memo of such ticks holds 1024).
+DYNAMICS_MEMO = 1024
 
 
 class Layout:
@@ -216,6 +219,7 @@ class FixedRows:
         self._ar_k = np.arange(1, N + 1)
         self._lo = np.zeros(r); self._hi = np.zeros(r)
         self._dyn_key = None
+        self._dyn_memo = {}
         self._const_key = None
         self._keys = {}
         # Row indices of the per-axis blocks stacked over the axes, (2, n) each.
@@ -227,6 +231,27 @@ class FixedRows:
 
     def matrix(self, Ax: np.ndarray) -> sp.csc_matrix:
         return sp.csc_matrix((Ax, self.indices, self.indptr), shape=(self.n_rows, self.lay.n))
+
+    def _dynamics_values(self, Ad, Bd, Tk):
+        """(Mn values, Mp values, -Mp_0' of the kept rows) of one discretisation, memoised
+        by the arrays' identity (:meth:`warm_dynamics`; the memo holds the arrays, so an
+        identity is never reused while its entry lives)."""
+        key = (id(Ad), id(Bd))
+        hit = self._dyn_memo.get(key)
+        if hit is None:
+            Mn, Mp = dynamics_rows(Ad, Bd, Tk)
+            hit = (Mn[:, self._ni, self._nj].ravel()[None, :],
+                   Mp[1:, self._pi, self._pj].ravel()[None, :],
+                   -Mp[0, self._rows_dyn].T, Ad, Bd)   # (negating either factor is exact)
+            if len(self._dyn_memo) < DYNAMICS_MEMO:
+                self._dyn_memo[key] = hit
+        return hit[:3]
+
+    def warm_dynamics(self, discretisations, Tk) -> None:
+        """Compute the dynamics rows of the given (Ad, Bd) pairs ahead (a run whose CoM
+        height changes has one per tick: done at start, not in the loop)."""
+        for Ad, Bd in discretisations:
+            self._dynamics_values(Ad, Bd, Tk)
 
     def _changed(self, name: str, key) -> bool:
         """Whether the inputs of the block ``name`` differ from the last tick's."""
@@ -254,10 +279,9 @@ class FixedRows:
         v, lo, hi, S, pos = self._v, self._lo, self._hi, self.stack, self.pos
         key = (id(d.Ad), id(d.Bd))
         if self._dyn_key != key:
-            Mn, Mp = dynamics_rows(d.Ad, d.Bd, d.Tk)
-            self._nMp0T = -Mp[0, self._rows_dyn].T      # (negating either factor is exact)
-            v[pos["Mn"]] = Mn[:, self._ni, self._nj].ravel()[None, :]
-            v[pos["Mp"]] = Mp[1:, self._pi, self._pj].ravel()[None, :]
+            vn, vp, self._nMp0T = self._dynamics_values(d.Ad, d.Bd, d.Tk)
+            v[pos["Mn"]] = vn
+            v[pos["Mp"]] = vp
             self._dyn_key = key
             self._dyn_ref = (d.Ad, d.Bd)          # keep them alive so the ids stay unique
         const = (d.hard_terminal, d.hd_max, d.h_max)

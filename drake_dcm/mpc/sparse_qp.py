@@ -110,7 +110,11 @@ class SparseDcmMpc:
         intervals, slots, hull samples and mode; ``kw`` overrides)."""
         kw = dict(dict(hull_samples=builder.K, free_slots=builder.steps_on, cmp=builder.cmp_on),
                   **kw)
-        return cls(builder.Tk, builder.m, builder.mg, weights, solver, **kw)
+        mpc = cls(builder.Tk, builder.m, builder.mg, weights, solver, **kw)
+        if not builder.height.constant:
+            # a discretisation per tick: their dynamics rows are computed now, not per tick
+            mpc.rows.warm_dynamics(builder.discretisations(), builder.Tk)
+        return mpc
 
     def data(self, d: TickData):
         """(d as solved (slots folded when they are not free), Px, q, Ax, lo, hi): the

@@ -4,12 +4,12 @@
 footholds (landed ones final, upcoming ones as last adjusted), the planned CoP, Hdot
 and H at the current time (the MPC's own continuous states), the last valid solution,
 the QP solver's state (warm start, failure streak, OSQP's rho, the run's scaling), the
-counters, the last output and the footholds pinned to measured landings. It is
-immutable: :meth:`MpcTick.step` maps (state, t, CoM state) to (new state, output). It
-reads the CoM state, forms the initial DCM xi = x + xdot/omega(t) (eq. 2), builds and
-solves the QP of eqs. (8)-(15) and returns what the controller commands for the next
-tick. A bad state or a failed solve never reaches the outputs: the previous plan,
-shifted in time, is used.
+counters (failed solves, bad states, solves over the time limit), the last output and
+the footholds pinned to measured landings. It is immutable: :meth:`MpcTick.step` maps
+(state, t, CoM state) to (new state, output). It reads the CoM state, forms the initial
+DCM xi = x + xdot/omega(t) (eq. 2), builds and solves the QP of eqs. (8)-(15) and
+returns what the controller commands for the next tick. A bad state or a failed solve
+never reaches the outputs: the previous plan, shifted in time, is used.
 """
 from __future__ import annotations
 
@@ -40,6 +40,15 @@ def _frozen(a: np.ndarray) -> np.ndarray:
     return a
 
 
+def _evolve(state, **changes):
+    """``dataclasses.replace`` of an MpcState (it has no ``__post_init__``), without
+    ``__init__``'s pass over every field: a tick makes two or three."""
+    out = object.__new__(type(state))
+    out.__dict__.update(state.__dict__)
+    out.__dict__.update(changes)
+    return out
+
+
 @dc.dataclass(frozen=True)
 class TickOutput:
     dcm: np.ndarray        # (3,) planned DCM at t + dt
@@ -54,6 +63,8 @@ class TickOutput:
     iterations: int
     failures: int
     bad_states: int
+    # Ticks whose solve took longer than mpc.solver.time_limit (0 without a limit).
+    overruns: int = 0
     # The tick's solve, for diagnostics (timing, OSQP status, QP data); None when the
     # tick solved nothing (a bad state, or the initial output).
     solution: MpcSolution | None = None
@@ -85,6 +96,7 @@ class MpcState:
     bad_states: int = 0                 # ticks with a non-finite CoM state
     landings: tuple[Landing, ...] = ()  # pinned footsteps, in landing order
     cop_clamps: int = 0                 # ticks whose CoP memory was clamped after a pin
+    overruns: int = 0                   # solves longer than mpc.solver.time_limit
 
     def __deepcopy__(self, memo):
         return self
@@ -112,6 +124,7 @@ class MpcTick:
                                                                      s.mpc.solver))
         self.mpc = factory(self.builder)
         self._memoise = bool(memoise)
+        self._time_limit = float(s.mpc.solver.time_limit or 0.0)
         self._static = {}           # (time, footholds) -> TickData, modes without steps
 
     # ------------------------------------------------------------ state
@@ -142,7 +155,7 @@ class MpcTick:
             state = self.pin_landings(state, t, feet)
         com_state = np.asarray(com_state, dtype=float)
         if com_state.shape != (6,) or not np.isfinite(com_state).all():
-            return self._hold(dc.replace(state, bad_states=state.bad_states + 1), BAD_STATE)
+            return self._hold(_evolve(state, bad_states=state.bad_states + 1), BAD_STATE)
         memory = state.memory if state.memory is not None else \
             self.initial_memory(t, state.footholds)
         tp = self.builder.time_part(t)
@@ -168,6 +181,8 @@ class MpcTick:
             else:
                 d = d.with_psi0(psi0)
         sol = self.mpc.solve(d, state.solver)
+        if 0.0 < self._time_limit < sol.solve_time:
+            state = _evolve(state, overruns=state.overruns + 1)
         status, failures, last = OK, state.failures, state.last
         if sol.ok:
             last = sol
@@ -181,7 +196,7 @@ class MpcTick:
             failures += 1
             status = FALLBACK
             if last is None:
-                return self._hold(dc.replace(state, memory=_frozen(memory),
+                return self._hold(_evolve(state, memory=_frozen(memory),
                                              solver=sol.solver_state, failures=failures),
                                   FALLBACK, sol)
             # The previous plan, shifted to now: its samples interpolated at t and t + dt.
@@ -189,8 +204,8 @@ class MpcTick:
             psi_next = self._interp(last, t + self.builder.Tk[0])
             psi_now[:, [XI, X]] = psi0[:, [XI, X]]
         out = self._outputs(hp, psi_now, psi_next, status, sol, footholds, failures,
-                            state.bad_states)
-        return dc.replace(state, footholds=footholds, output=out,
+                            state.bad_states, state.overruns)
+        return _evolve(state, footholds=footholds, output=out,
                           memory=_frozen(psi_next[:, _MEMORY]), last=last,
                           solver=sol.solver_state, failures=failures), out
 
@@ -217,7 +232,7 @@ class MpcTick:
                                      _frozen(feet[side, :2].copy())),)
                 footholds[2 + j] = feet[side, :2]
         if footholds is not state.footholds:
-            state = dc.replace(state, footholds=_frozen(footholds), landings=landings)
+            state = _evolve(state, footholds=_frozen(footholds), landings=landings)
         mem = state.memory
         if mem is None:
             return state
@@ -234,7 +249,7 @@ class MpcTick:
         new = mem.copy()
         new[:, 1] = cop
         clamped = bool(np.any(np.abs(cop - mem[:, 1]) > 1e-9))
-        return dc.replace(state, memory=_frozen(new), cop_clamps=state.cop_clamps + clamped)
+        return _evolve(state, memory=_frozen(new), cop_clamps=state.cop_clamps + clamped)
 
     @staticmethod
     def _interp(sol: MpcSolution, t):
@@ -245,7 +260,7 @@ class MpcTick:
         return out
 
     def _outputs(self, hp, psi_now, psi_next, status, sol, footholds, failures,
-                 bad_states) -> TickOutput:
+                 bad_states, overruns) -> TickOutput:
         """``hp``: the height plan at the tick (:meth:`ProblemBuilder.time_part`).
         In plain floats: a dozen numbers (numpy calls on pairs cost more)."""
         mg, z1, c = self.builder.mg, hp["z1"], hp["c"]
@@ -262,12 +277,12 @@ class MpcTick:
             hdot=np.array(hdot_xy(hd[0] * mg, hd[1] * mg)),
             h=np.array(hdot_xy(x0[H] * mg, x1[H] * mg)), footsteps=steps, status=status,
             solve_time=sol.solve_time, iterations=sol.iterations,
-            failures=failures, bad_states=bad_states, solution=sol)
+            failures=failures, bad_states=bad_states, overruns=overruns, solution=sol)
 
     @staticmethod
     def _hold(state: MpcState, status, sol: MpcSolution | None = None):
         """(state, output): the last output held, with this tick's status and counters."""
-        out = dc.replace(state.output, status=status, failures=state.failures,
-                         bad_states=state.bad_states, solve_time=sol.solve_time if sol else 0.0,
-                         solution=sol)
-        return dc.replace(state, output=out), out
+        out = _evolve(state.output, status=status, failures=state.failures,
+                         bad_states=state.bad_states, overruns=state.overruns,
+                         solve_time=sol.solve_time if sol else 0.0, solution=sol)
+        return _evolve(state, output=out), out

@@ -1,7 +1,7 @@
 """Humanoid runs: simulate the closed loop to its end or its fall, and the sweep's lean run.
 
-The run-time checks live here, not in the diagram: the fall monitor (pelvis height and
-torso / pelvis tilt, ``humanoid.verdict``) and the sweep's early capture (the DCM
+The run-time checks live here, not in the diagram: the fall monitor (base-body height and
+torso / base tilt, ``humanoid.verdict``) and the sweep's early capture (the DCM
 ``sim.capture_depth`` inside the feet, checked every MPC tick from
 ``humanoid.verdict.capture_delay`` after the last touchdown). The end-of-run verdict is
 :func:`drake_dcm.evaluation.humanoid_metrics.captured` (``humanoid.verdict``).
@@ -14,7 +14,6 @@ import numpy as np
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import EventStatus
 
-from drake_dcm import robot
 from drake_dcm.config.scenario import Scenario
 from drake_dcm.evaluation import verdict as rules
 from drake_dcm.stations.humanoid_station import build_humanoid
@@ -46,7 +45,7 @@ def _measured_capture(parts, pctx, t):
     c = plant.CalcCenterOfMassPositionInWorld(pctx)
     cd = plant.CalcCenterOfMassTranslationalVelocityInWorld(pctx)
     w = float(parts["height"].omega(t))
-    soles = [f.CalcPoseInWorld(pctx).translation() for f in robot.foot_frames(plant)]
+    soles = [f.CalcPoseInWorld(pctx).translation() for f in parts["robot"].sole_frames(plant)]
     return c + cd / w, cd, soles
 
 
@@ -59,9 +58,11 @@ def _simulate(diagram, parts, t_end=None, html=None, meshcat=None, early_capture
     sim = Simulator(diagram)
     ctx = sim.get_mutable_context()
     pctx = plant.GetMyMutableContextFromRoot(ctx)
-    robot.standing_posture(plant, pctx, com_height=s_run.height.com_height)
-    pelvis = plant.GetBodyByName(robot.PELVIS_BODY)
-    torso = plant.GetBodyByName(robot.TORSO_BODY)
+    robot = parts["robot"]
+    robot.standing_posture(plant, pctx, com_height=s_run.height.com_height,
+                           feet_x=s_run.gait.left_foot[0])
+    pelvis = robot.base_body(plant)
+    torso = robot.torso_body(plant)
     fell_at = [None]
     verdict = s_run.humanoid.verdict
     check = dict(next=(plan.touchdown[-1] if plan.n_steps else 0.0) + verdict.capture_delay)

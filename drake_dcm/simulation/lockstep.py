@@ -20,7 +20,7 @@ def run_lockstep(scenario, t_end: float, faults=None, step: float = 0.001, on_st
     ctl = ControllerProcess(scenario, lcm)
     rob.hold_step(0.0)
     ctl.wait_first_state(timeout=1.0)
-    ctl.advance_to(ctl.parts["encoder"].offset)    # the first command goes out at its phase
+    ctl.advance_to(ctl.first_command_time())       # the first command goes out then
     for _ in range(100):
         if rob.hold_step(0.0):
             break

@@ -27,11 +27,11 @@ from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
 
-from drake_dcm import robot
 from drake_dcm.config.humanoid import humanoid_scenario
 from drake_dcm.lcm_io.raw import as_drake_lcm
 from drake_dcm.model.gait import FootstepPlan
 from drake_dcm.model.height import HeightPlan
+from drake_dcm.robots import load_robot
 from drake_dcm.stations.humanoid_station import add_humanoid_plant
 from drake_dcm.stations.lcm_interface import add_robot_lcm_driver, add_robot_lcm_interface
 from drake_dcm.stations.walking_controller import add_walking_controller
@@ -41,9 +41,10 @@ from drake_dcm.systems.push_to_spatial_force import PushToSpatialForce
 
 
 def controller_plant(s) -> MultibodyPlant:
-    """The humanoid model the controller computes with (not part of any diagram)."""
+    """The model of the robot (``humanoid.robot``) the controller computes with (not part
+    of any diagram)."""
     plant = MultibodyPlant(s.sim.plant_period)
-    robot.add_humanoid(plant)
+    load_robot(s.humanoid.robot).add_to(plant)
     plant.Finalize()
     return plant
 
@@ -64,10 +65,12 @@ def build_hardware(scenario, lcm=None, mpc_factory=None, add_interface_system: b
     b = DiagramBuilder()
     io = add_robot_lcm_interface(b, plant, lcm, s.lcm, period=opt.wbc_period,
                                  n_footsteps=plan.n_steps,
-                                 add_interface_system=add_interface_system)
+                                 add_interface_system=add_interface_system,
+                                 robot=load_robot(opt.robot))
     ctl, cparts = add_walking_controller(b, s, plant, plan, height, mpc_factory)
     b.Connect(io["plant_state"], ctl.GetInputPort("plant_state"))
     b.Connect(ctl.GetOutputPort("joint_torques"), io["joint_torques"])
+    b.Connect(ctl.GetOutputPort("wbc_status"), io["command_wbc_status"])
     if s.lcm.status_channel:
         for st, out in (("dcm", "desired_dcm"), ("cop", "desired_cop"),
                         ("cmp", "desired_cmp"), ("hdot", "desired_hdot"),
@@ -92,6 +95,7 @@ def build_hardware(scenario, lcm=None, mpc_factory=None, add_interface_system: b
     diagram = b.Build()
     diagram.set_name("hardware_controller")
     parts = dict(scenario=s, notes=notes, plan=plan, height=height, plant=plant, lcm=lcm,
+                 robot=load_robot(s.humanoid.robot),
                  controller_diagram=ctl, io=io, decoder=systems["decoder"],
                  encoder=systems["command_encoder"], subscriber=systems["subscriber"],
                  loggers=loggers)
@@ -102,7 +106,7 @@ def build_hardware(scenario, lcm=None, mpc_factory=None, add_interface_system: b
 def build_robot_sim(scenario, lcm=None, faults=None, on_send=None,
                     add_interface_system: bool = True, log_period: float | None = None,
                     log: bool = True):
-    """The simulated humanoid (as in build_humanoid: SAP at ``sim.plant_period``, ground,
+    """The simulated robot (as in build_humanoid: SAP at ``sim.plant_period``, ground,
     the scenario's push) behind the LCM robot driver. ``faults``:
     :class:`drake_dcm.lcm_io.faults.StreamFaults` on the ROBOT_STATE stream; ``on_send``:
     called with the utime of every state sent. ``log`` False: no probe and no
@@ -114,16 +118,16 @@ def build_robot_sim(scenario, lcm=None, faults=None, on_send=None,
     plan = FootstepPlan.from_scenario(s)
     height = HeightPlan.from_scenario(s, plan)
     lcm = as_drake_lcm(s.lcm.url if lcm is None else lcm)
+    robot = load_robot(opt.robot)
     b = DiagramBuilder()
     plant, scene_graph = add_humanoid_plant(b, s)
     drv = add_robot_lcm_driver(b, plant, lcm, s.lcm, add_interface_system=add_interface_system,
-                               state_faults=faults, on_send=on_send)
+                               state_faults=faults, on_send=on_send, robot=robot)
     state = plant.get_state_output_port()
     b.Connect(state, drv["plant_state"])
     b.Connect(drv["actuation"], plant.get_actuation_input_port())
     push = b.AddNamedSystem("push", PushDisturbance(s.push.force, s.push.start, s.push.duration))
-    p2f = b.AddNamedSystem("push_wrench", PushToSpatialForce(
-        plant, plant.GetBodyByName(robot.TORSO_BODY)))
+    p2f = b.AddNamedSystem("push_wrench", PushToSpatialForce(plant, robot.torso_body(plant)))
     b.Connect(push.get_output_port(), p2f.get_input_port())
     b.Connect(p2f.get_output_port(), plant.get_applied_spatial_force_input_port())
     lp = opt.log_period if log_period is None else log_period
@@ -132,7 +136,7 @@ def build_robot_sim(scenario, lcm=None, faults=None, on_send=None,
                for name in ("command_timed_out", "command_mode", "command_latency")}
     probe = None
     if log:
-        probe = b.AddNamedSystem("probe", HumanoidProbe(plant))
+        probe = b.AddNamedSystem("probe", HumanoidProbe(plant, robot=robot))
         b.Connect(state, probe.GetInputPort("plant_state"))
         b.Connect(plant.get_contact_results_output_port(),
                   probe.GetInputPort("contact_results"))
@@ -145,7 +149,7 @@ def build_robot_sim(scenario, lcm=None, faults=None, on_send=None,
                        force=LogVectorOutput(push.get_output_port(), b, lp))
     diagram = b.Build()
     diagram.set_name("robot_sim")
-    parts = dict(scenario=s, notes=notes, plan=plan, height=height, plant=plant,
+    parts = dict(scenario=s, notes=notes, plan=plan, height=height, robot=robot, plant=plant,
                  scene_graph=scene_graph, lcm=lcm, driver=drv, command_decoder=cdec,
                  state_encoder=drv["systems"]["state_encoder"],
                  state_publisher=drv["systems"]["state_publisher"], push=push, probe=probe,

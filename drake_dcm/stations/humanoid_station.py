@@ -27,13 +27,14 @@ patch (reported as ``measured_cop_outside_patch_m``) and the CMP offset the
 MPC plans beyond it must come from the upper body (centroidal Hdot, eq. 7). The
 posture reference follows the CoM height plan (deep knee bend in paper_fig2).
 
-The humanoid's settings are ``scenario.humanoid`` (:mod:`drake_dcm.config.humanoid`):
-ground friction, the highest CoM height the model stands at with bent knees (its
-legs are 0.88 m from hip to sole; a scenario asking for more is run at
-``humanoid.max_com_height``, and the summary says so), the controller, the log's
+The robot is ``humanoid.robot``'s description (:func:`drake_dcm.robots.load_robot`);
+the humanoid's settings are ``scenario.humanoid`` (:mod:`drake_dcm.config.humanoid`):
+ground friction, the highest CoM height the model stands at with bent knees (the
+shipped humanoid's legs are 0.88 m from hip to sole; a scenario asking for more is run
+at ``humanoid.max_com_height``, and the summary says so), the controller, the log's
 contact thresholds and the verdict. Only the 8 sole-corner spheres of the model
 have collision geometry, so no other body can touch the ground: a fall is detected
-from the pelvis height and tilt (``humanoid.verdict``).
+from the base body's height and tilt (``humanoid.verdict``).
 """
 from __future__ import annotations
 
@@ -42,10 +43,10 @@ from pydrake.multibody.plant import (AddMultibodyPlantSceneGraph, ContactModel,
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import LogVectorOutput
 
-from drake_dcm import robot
 from drake_dcm.config.scenario import Scenario
 from drake_dcm.model.gait import FootstepPlan
 from drake_dcm.model.height import HeightPlan
+from drake_dcm.robots import add_ground, load_robot
 from drake_dcm.systems.humanoid_probe import HumanoidProbe
 from drake_dcm.systems.push_disturbance import PushDisturbance
 from drake_dcm.systems.push_to_spatial_force import PushToSpatialForce
@@ -58,13 +59,13 @@ _MESHCAT_PERIOD = 1 / 32
 
 
 def add_humanoid_plant(b, s: Scenario):
-    """The simulated robot: the humanoid on a ground, discrete (the scenario's plant
-    period) with SAP point contact. Returns (plant, scene_graph), finalized."""
+    """The simulated robot (``humanoid.robot``) on a ground, discrete (the scenario's
+    plant period) with SAP point contact. Returns (plant, scene_graph), finalized."""
     plant, scene_graph = AddMultibodyPlantSceneGraph(b, s.sim.plant_period)
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
     plant.set_contact_model(ContactModel.kPoint)
-    robot.add_humanoid(plant)
-    robot.add_ground(plant, mu=s.humanoid.ground_friction, scene_graph=scene_graph)
+    load_robot(s.humanoid.robot).add_to(plant)
+    add_ground(plant, mu=s.humanoid.ground_friction, scene_graph=scene_graph)
     plant.Finalize()
     plant.set_name("plant")
     return plant, scene_graph
@@ -77,6 +78,7 @@ def build_humanoid(s: Scenario, meshcat=None, mpc_factory=None, lean: bool = Fal
     opt = s.humanoid
     plan = FootstepPlan.from_scenario(s)
     height = HeightPlan.from_scenario(s, plan)
+    robot = load_robot(s.humanoid.robot)
     b = DiagramBuilder()
     plant, scene_graph = add_humanoid_plant(b, s)
 
@@ -84,11 +86,11 @@ def build_humanoid(s: Scenario, meshcat=None, mpc_factory=None, lean: bool = Fal
     ctl, cparts = add_walking_controller(b, s, plant, plan, height, mpc_factory)
     wbc = cparts["wbc"]
     push = b.AddNamedSystem("push", PushDisturbance(s.push.force, s.push.start, s.push.duration))
-    p2f = b.AddNamedSystem("push_wrench", PushToSpatialForce(plant, plant.GetBodyByName(robot.TORSO_BODY)))
+    p2f = b.AddNamedSystem("push_wrench", PushToSpatialForce(plant, robot.torso_body(plant)))
     sensing = opt.sensing
     probe = None if lean else b.AddNamedSystem(
         "probe", HumanoidProbe(plant, wbc.contact_points(), contact_force=sensing.log_contact_force,
-                               cop_force=sensing.log_cop_force))
+                               cop_force=sensing.log_cop_force, robot=robot))
 
     state = plant.get_state_output_port()
     b.Connect(state, ctl.GetInputPort("plant_state"))
@@ -109,7 +111,8 @@ def build_humanoid(s: Scenario, meshcat=None, mpc_factory=None, lean: bool = Fal
 
     loggers = {} if lean else _add_loggers(b, opt, s, state, probe, ctl, push)
     diagram = b.Build()
-    return diagram, dict(scenario=s, notes=notes, plan=plan, height=height, plant=plant,
+    return diagram, dict(scenario=s, notes=notes, plan=plan, height=height, robot=robot,
+                         plant=plant,
                          scene_graph=scene_graph, estimator=cparts["estimator"],
                          controller=cparts["controller"], tick=cparts["tick"],
                          swing=cparts["swing"], law=cparts["law"], wbc=wbc,

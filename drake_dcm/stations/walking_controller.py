@@ -51,6 +51,7 @@ from drake_dcm.systems.dcm_mpc_controller import DcmMpcController
 from drake_dcm.systems.swing_foot_trajectory import SwingFootTrajectory
 from drake_dcm.systems.whole_body_controller import WholeBodyController
 from drake_dcm.mpc.tick import MpcTick
+from drake_dcm.robots import load_robot
 
 #: exported outputs: name -> (system key, port name)
 _OUTPUTS = (
@@ -84,18 +85,19 @@ def add_walking_controller(builder, scenario, plant, plan, height, mpc_factory=N
     ``scenario`` must already be the humanoid-adjusted one
     (:func:`~drake_dcm.config.humanoid.humanoid_scenario`), ``plan`` /
     ``height`` its FootstepPlan and HeightPlan; ``plant`` a finalized MultibodyPlant
-    of the humanoid used for kinematics and dynamics only (it may or may not be in
-    ``builder``); its settings are ``scenario.humanoid``.
+    of the robot (``humanoid.robot``) used for kinematics and dynamics only (it may or
+    may not be in ``builder``); its settings are ``scenario.humanoid``.
     ``parts`` holds the inner systems (estimator, controller (the MPC), tick, swing,
     law, hdot3, h3, wbc).
     """
     s = scenario
     opt = s.humanoid
+    robot = load_robot(opt.robot)
     b = DiagramBuilder()
     x_in = b.AddNamedSystem("plant_state", PassThrough(plant.num_positions()
                                                        + plant.num_velocities()))
     est = b.AddNamedSystem("estimator", CentroidalStateEstimator(
-        plant, contact_height_threshold=opt.sensing.contact_height))
+        plant, contact_height_threshold=opt.sensing.contact_height, robot=robot))
     tick = MpcTick(s, plan, height, mpc_factory)
     mpc = b.AddNamedSystem("mpc", DcmMpcController(tick, pin_landed_feet=opt.pin_landed_feet))
     swing = b.AddNamedSystem("swing_foot", SwingFootTrajectory(
@@ -110,7 +112,8 @@ def add_walking_controller(builder, scenario, plant, plan, height, mpc_factory=N
     wp.period = opt.wbc_period
     if opt.respect_contact_size and min(s.gait.contact_size) > 0:
         wp.contact_half_size = [float(h) for h in plan.foot_half]
-    wbc = b.AddNamedSystem("wbc", WholeBodyController(plant, mu=opt.wbc_friction, params=wp))
+    wbc = b.AddNamedSystem("wbc", WholeBodyController(plant, mu=opt.wbc_friction, params=wp,
+                                                      robot=robot))
 
     state = x_in.get_output_port()
     b.Connect(state, est.GetInputPort("plant_state"))

@@ -5,7 +5,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from drake_dcm import robot
+from drake_dcm.robots import load_robot
 
 # the DCM's omega needs a gravity: a plant built without one still gets Earth's
 GRAVITY = 9.81
@@ -50,23 +50,26 @@ class CentroidalStateEstimator(LeafSystem):
     evaluation.
 
     Args:
-      plant: a finalized MultibodyPlant holding the humanoid (the plant is not
+      plant: a finalized MultibodyPlant holding the robot (the plant is not
         modified).
       contact_height_threshold: sole-corner height [m] below which a foot
         counts as in contact (``humanoid.sensing.contact_height``).
       ground_height: z of the ground plane [m].
+      robot: the :class:`~drake_dcm.robots.robot.Robot` in ``plant`` (sole frames and
+        contact points, base body); None: the shipped humanoid.
     """
 
     def __init__(self, plant, contact_height_threshold: float = 0.005,
-                 ground_height: float = 0.0):
+                 ground_height: float = 0.0, robot=None):
         super().__init__()
         self._plant = plant
         self._ctx = plant.CreateDefaultContext()
         self._threshold = float(contact_height_threshold)
         self._ground = float(ground_height)
-        self._feet = robot.foot_frames(plant)
-        self._corners = robot.sole_corners()
-        self._pelvis = plant.GetBodyByName(robot.PELVIS_BODY)
+        robot = robot if robot is not None else load_robot()
+        self._feet = robot.sole_frames(plant)
+        self._corners = robot.contact_points()
+        self._pelvis = robot.base_body(plant)
         self._g = float(np.linalg.norm(plant.gravity_field().gravity_vector())) or GRAVITY
         nx = plant.num_positions() + plant.num_velocities()
         self._state_port = self.DeclareVectorInputPort("plant_state", nx)

@@ -27,9 +27,10 @@ Output ports:
     desired_hdot   (2)  centroidal angular-momentum rate (Hdot_x, Hdot_y), N.m
     desired_h      (2)  planned upper-body angular momentum (H_x, H_y), N.m.s
     footsteps      (3 n) adjusted footstep plan, [x, y, z] per footstep
-    status         (5)  [code (0 ok, 1 solver failed: previous plan used, 2 bad state held),
+    status         (6)  [code (0 ok, 1 solver failed: previous plan used, 2 bad state held),
                          solve time s, solver iterations (active-set factorisations plus
-                         ADMM iterations), solver failures, bad states]
+                         ADMM iterations), solver failures, bad states, overruns (solves
+                         longer than ``mpc.solver.time_limit``, when it is set)]
 """
 from __future__ import annotations
 
@@ -43,12 +44,16 @@ from drake_dcm.mpc.tick import MpcState, MpcTick, TickOutput
 
 _FIELDS = (("desired_dcm", 3), ("desired_com", 3), ("desired_cop", 2), ("desired_cmp", 2),
            ("desired_hdot", 2), ("desired_h", 2))
-STATUS_SIZE = 5
+#: The ``status`` port's entries.
+STATUS_FIELDS = ("code", "solve_time", "iterations", "failures", "bad_states", "overruns")
+STATUS_INDEX = {name: i for i, name in enumerate(STATUS_FIELDS)}
+STATUS_SIZE = len(STATUS_FIELDS)
 _INPUTS = 13        # the latched inputs of a tick: t, com_state (6), feet_measured (6)
 
 
 def pack(out: TickOutput) -> np.ndarray:
-    status = [out.status, out.solve_time, out.iterations, out.failures, out.bad_states]
+    status = [out.status, out.solve_time, out.iterations, out.failures, out.bad_states,
+              out.overruns]
     return np.concatenate([out.dcm, out.com, out.cop, out.cmp, out.hdot, out.h,
                            out.footsteps.ravel(), status])
 

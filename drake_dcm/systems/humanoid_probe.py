@@ -5,7 +5,7 @@ import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem
 
-from drake_dcm import robot
+from drake_dcm.robots import load_robot
 
 #: size of the ``probe`` output (layout: :class:`HumanoidProbe`)
 PROBE_SIZE = 31
@@ -53,23 +53,26 @@ class HumanoidProbe(LeafSystem):
     from the inputs at each evaluation.
 
     Args:
-      plant: the finalized MultibodyPlant of the humanoid.
+      plant: the finalized MultibodyPlant of the robot.
       qp_corners: 3x4 contact points of the WBC's forces in a sole frame (None:
         the sole corners).
       contact_force: ``humanoid.sensing.log_contact_force`` [N].
       cop_force: ``humanoid.sensing.log_cop_force`` [N].
+      robot: the :class:`~drake_dcm.robots.robot.Robot` in ``plant`` (sole frames, foot,
+        base and torso bodies); None: the shipped humanoid.
     """
 
     def __init__(self, plant, qp_corners=None, contact_force: float = 5.0,
-                 cop_force: float = 1.0):
+                 cop_force: float = 1.0, robot=None):
         super().__init__()
         self._plant = plant
         self._ctx = plant.CreateDefaultContext()
         self._contact_force, self._cop_force = float(contact_force), float(cop_force)
-        self._feet = robot.foot_frames(plant)
-        self._foot_bodies = [plant.GetBodyByName(n).index() for n in robot.FOOT_BODIES]
-        self._pelvis = plant.GetBodyByName(robot.PELVIS_BODY)
-        self._torso = plant.GetBodyByName(robot.TORSO_BODY)
+        robot = robot if robot is not None else load_robot()
+        self._feet = robot.sole_frames(plant)
+        self._foot_bodies = [b.index() for b in robot.foot_bodies(plant)]
+        self._pelvis = robot.base_body(plant)
+        self._torso = robot.torso_body(plant)
         self._world = plant.world_body().index()
         nx = plant.num_positions() + plant.num_velocities()
         self._x = self.DeclareVectorInputPort("plant_state", nx)
@@ -77,7 +80,8 @@ class HumanoidProbe(LeafSystem):
                                                  AbstractValue.Make(plant_contact_results()))
         self._push = self.DeclareVectorInputPort("push_force", 3)
         self._fqp = self.DeclareVectorInputPort("qp_contact_forces", 24)
-        self._corners = robot.sole_corners() if qp_corners is None else np.asarray(qp_corners)
+        self._corners = robot.contact_points() if qp_corners is None else \
+            np.asarray(qp_corners)
         self.DeclareVectorOutputPort("probe", PROBE_SIZE, self._calc)
 
     def _calc(self, context, output):

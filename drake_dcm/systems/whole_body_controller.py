@@ -4,9 +4,10 @@ Drake's InverseDynamicsController rejects floating-base robots, so this system
 writes the QP itself. Decision variables ``y = [vdot (nv), f (24)]``:
 generalized accelerations and world-frame forces at the 4 contact corners of
 each foot (left corners 0..3 then right corners 0..3, 3 components each; the
-sole corners, or the corners of ``WbcParams.contact_half_size``, a limited
-contact patch centred under the sole). The actuator efforts (actuator order ==
-``robot.JOINT_NAMES``) are eliminated: the actuation matrix B is a selection,
+corners of the robot description's sole rectangle, or of
+``WbcParams.contact_half_size``, a limited contact patch centred under the sole). The
+actuator efforts (actuator order == the description's ``joint_names``: left leg, right
+leg, torso, arms) are eliminated: the actuation matrix B is a selection,
 so ``tau = B^T (M vdot + h - Jc^T f)`` exactly and only the 6 floating-base rows
 of the dynamics remain as constraints. Per contact mode (double / left /
 right support) a reduced problem holds only the stance feet's forces.
@@ -19,14 +20,18 @@ Hard constraints
   * 4-sided friction pyramids ``|f_x|, |f_y| <= mu f_z`` at every corner;
   * ``f_min <= f_z <= f_max`` on stance corners, ``f = 0`` on swing corners;
   * ``|tau| <= effort limit`` of the leg and torso actuators (linear in y); the
-    arms' limits are applied by clipping.
+    arms' limits are applied by clipping (``all_joint_limits``: every actuator's in
+    the QP).
   * swing-leg joint limits as acceleration bounds that stop each joint at its
     position limit within ``joint_limit_horizon`` T:
     ``2 (q_min - q - T v) / T^2 <= vdot_j <= 2 (q_max - q - T v) / T^2``;
-    while the swing foot's target rises, the knee's q_min is ``swing_knee_min``
-    (horizon ``swing_knee_horizon``): at the straight-knee singularity bending the
+    while the swing foot's target rises, the knee is bent at least ``swing_knee_min``
+    (its q_min, or its q_max for a knee that flexes negative; horizon
+    ``swing_knee_horizon``): at the straight-knee singularity bending the
     knee moves the foot back, not up, so the QP kept a straight trailing knee at its
-    stop and the foot was dragged forward instead of lifted.
+    stop and the foot was dragged forward instead of lifted. With ``all_joint_limits``
+    every joint has these rows at all times (stance legs, torso, arms): a robot whose
+    ankles or arms reach their stops while walking.
 
 Costs (weighted least squares, see :class:`WbcParams`)
   * linear momentum rate: ``sum f / m + g = a_com_cmd``, with
@@ -48,7 +53,8 @@ Costs (weighted least squares, see :class:`WbcParams`)
     flat sole with yaw ``heading``);
   * pelvis and torso orientation upright (yaw ``heading``), PD;
   * joint posture PD towards the standing posture of the desired CoM height
-    (a table of :func:`robot.standing_posture` stances, interpolated);
+    (a table of the robot's standing postures, :meth:`Robot.standing_posture`,
+    interpolated);
   * small regularisation of vdot, f and tau.
 
 Input ports (all vector-valued)
@@ -106,8 +112,8 @@ from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
 from pydrake.systems.framework import LeafSystem
 
-from drake_dcm import robot
 from drake_dcm.config.wbc import WbcParams
+from drake_dcm.robots import load_robot
 
 N_CORNERS = 4
 N_FEET = 2
@@ -200,15 +206,19 @@ class WholeBodyController(LeafSystem):
         - status
 
     Args:
-      plant: finalized MultibodyPlant with the humanoid (an internal context is
+      plant: finalized MultibodyPlant with the robot (an internal context is
         used; the plant is not modified).
       mu: friction coefficient of the friction pyramids.
       params: :class:`WbcParams`.
+      robot: the :class:`~drake_dcm.robots.robot.Robot` in ``plant`` (its sole
+        frames and rectangle, base and torso bodies, leg joints and knee, standing
+        posture); None: the shipped humanoid.
     """
 
-    def __init__(self, plant, mu: float = 0.7, params: WbcParams | None = None):
+    def __init__(self, plant, mu: float = 0.7, params: WbcParams | None = None, robot=None):
         super().__init__()
         self._p = params if params is not None else WbcParams()
+        self._robot = robot = robot if robot is not None else load_robot()
         self._mu = float(mu)
         self._plant = plant
         self._ctx = plant.CreateDefaultContext()
@@ -218,10 +228,11 @@ class WholeBodyController(LeafSystem):
         self._mass = plant.CalcTotalMass(self._ctx)
         self._g = np.asarray(plant.gravity_field().gravity_vector())
         self._world = plant.world_frame()
-        self._feet = robot.foot_frames(plant)
-        self._corners = robot.sole_corners(self._p.contact_half_size or None)
-        self._pelvis = plant.GetBodyByName(robot.PELVIS_BODY).body_frame()
-        self._torso = plant.GetBodyByName(robot.TORSO_BODY).body_frame()
+        self._feet = robot.sole_frames(plant)
+        self._corners = robot.contact_points(self._p.contact_half_size or None)
+        self._pelvis = robot.base_body(plant).body_frame()
+        self._torso = robot.torso_body(plant).body_frame()
+        self._base_q = robot.base_body(plant).floating_positions_start()
         # joint velocity indices / damping / effort limits, actuator order
         self._v_act = np.zeros(self.nu, dtype=int)
         self._effort = np.zeros(self.nu)
@@ -238,13 +249,20 @@ class WholeBodyController(LeafSystem):
         self._neg_effort = -self._effort
         self._q_act = np.array([plant.get_joint_actuator(i).joint().position_start()
                                 for i in plant.GetJointActuatorIndices()])
-        # the leg joints (left leg then right, robot.LEG_JOINTS order): q, v index, limits
-        legs = [plant.GetJointByName(f"{side}_{j}") for side in "lr" for j in robot.LEG_JOINTS]
+        # the leg joints (left leg then right, hip to ankle): q, v index, limits
+        self._n_leg = nl = robot.n_leg
+        legs = [plant.GetJointByName(n) for leg in robot.leg_joints for n in leg]
+        # (all_joint_limits: the torso and arm joints' rows follow the legs')
+        self._all_limits = bool(self._p.all_joint_limits)
+        self._n_upper_lim = len(robot.upper_joints) if self._all_limits else 0
+        if self._all_limits:
+            legs += [plant.GetJointByName(n) for n in robot.upper_joints]
         self._lim_q = np.array([j.position_start() for j in legs])
         self._lim_v = np.array([j.velocity_start() for j in legs])
         self._q_lo = np.array([j.position_lower_limits()[0] for j in legs])
         self._q_hi = np.array([j.position_upper_limits()[0] for j in legs])
-        self._knee = [6 * i + robot.LEG_JOINTS.index("knee") for i in range(N_FEET)]
+        self._knee = [nl * i + robot.knee_index for i in range(N_FEET)]
+        self._knee_flexion = robot.knee_flexion
         # nominal posture (actuator order)
         tmp = plant.CreateDefaultContext()
         robot.standing_posture(plant, tmp, com_height=self._p.nominal_com_height)
@@ -259,8 +277,10 @@ class WholeBodyController(LeafSystem):
                                  P.posture_height_step):
                 try:
                     robot.standing_posture(plant, tmp, com_height=float(hgt))
-                except ValueError:
-                    break
+                except ValueError:    # the table is the heights the robot stands at
+                    if hs:
+                        break
+                    continue
                 hs.append(float(hgt))
                 qs.append(plant.GetPositions(tmp)[self._q_act])
         self._posture_h = np.array(hs) if hs else np.array([self._p.nominal_com_height])
@@ -321,11 +341,12 @@ class WholeBodyController(LeafSystem):
                 r += 1
         self._A_fr = A_fr
         self._n_fr = A_fr.shape[0]
-        # actuators with a torque-limit row (legs and torso; the arms' limits are
-        # far from what balance needs and are applied by clipping only)
-        self._tau_rows = np.array([k for k, n in enumerate(robot.JOINT_NAMES)
-                                   if not any(a in n for a in ("shoulder", "elbow"))]) \
-            if nu == robot.NUM_JOINTS else np.arange(nu)
+        # actuators with a torque-limit row: legs and torso (the arms' limits are far from
+        # what balance needs and are applied by clipping only), or all (all_joint_limits)
+        limited = set(self._robot.limited_joints)
+        self._tau_rows = np.arange(nu) if self._all_limits else np.array(
+            [k for k, i in enumerate(self._plant.GetJointActuatorIndices())
+             if self._plant.get_joint_actuator(i).joint().name() in limited], dtype=int)
         self._v_tau = self._v_act[self._tau_rows]
         ntr = len(self._tau_rows)
         self._fz_cols = nv + 2 + 3 * np.arange(N_CORNERS * N_FEET)
@@ -341,13 +362,16 @@ class WholeBodyController(LeafSystem):
         k += ntr
         self._r_fb = slice(k, k + NF)
         k += NF
-        # joint position limits of the swing leg (6 rows per leg, left then right)
-        self._r_lim = slice(k, k + 6 * N_FEET)
-        self._m = k + 6 * N_FEET
+        # joint position limits of the swing leg (n_leg rows per leg, left then right;
+        # all_joint_limits: then the torso's and the arms')
+        nl = self._n_leg
+        n_lim = nl * N_FEET + self._n_upper_lim
+        self._r_lim = slice(k, k + n_lim)
+        self._m = k + n_lim
         self._A_full = np.zeros((self._m, ny))
         self._A_full[self._r_fr] = A_fr
         self._A_full[self._r_fb, nv:] = np.eye(NF)
-        self._A_full[self._r_lim.start + np.arange(6 * N_FEET), self._lim_v] = 1.0
+        self._A_full[self._r_lim.start + np.arange(n_lim), self._lim_v] = 1.0
         self._l_full = np.full(self._m, -np.inf)
         self._u_full = np.full(self._m, np.inf)
         self._u_full[self._r_fr] = 0.0
@@ -372,8 +396,10 @@ class WholeBodyController(LeafSystem):
     def _fallback(self, q, v, t0, c0, warm):
         p = self._plant
         tau = np.zeros(self.nu)
-        # q[:4] is the base quaternion: far from unit norm, q is no pose to compensate at
-        if np.all(np.isfinite(q)) and np.all(np.isfinite(v)) and np.linalg.norm(q[:4]) > 0.5:
+        # the base quaternion far from unit norm: q is no pose to compensate at
+        b = self._base_q
+        if np.all(np.isfinite(q)) and np.all(np.isfinite(v)) and \
+                np.linalg.norm(q[b:b + 4]) > 0.5:
             p.SetPositions(self._ctx, q)
             p.SetVelocities(self._ctx, v)
             tau_g = p.CalcGravityGeneralizedForces(self._ctx)
@@ -384,7 +410,7 @@ class WholeBodyController(LeafSystem):
 
     def posture_reference(self, com_height: float) -> np.ndarray:
         """Nominal joint posture (actuator order) for a CoM height (interpolated
-        in the table of :func:`robot.standing_posture` stances)."""
+        in the table of the robot's standing postures)."""
         hs, qs = self._posture_h, self._posture_q
         if len(hs) == 1 or not self._p.posture_follows_height:
             return self.q_nominal
@@ -525,16 +551,26 @@ class WholeBodyController(LeafSystem):
             qj, vj = q[self._lim_q], v[self._lim_v]
             l[self._r_lim] = 2.0 * (self._q_lo - qj - T * vj) / (T * T)
             u[self._r_lim] = 2.0 * (self._q_hi - qj - T * vj) / (T * T)
+        nl = self._n_leg
+        if not T > 0.0 and self._all_limits:
+            l[self._r_lim], u[self._r_lim] = -np.inf, np.inf
         for i in range(N_FEET):
-            if stance[i] or not T > 0.0:   # (the OSQP problems hold the swing leg's rows only)
-                rl = slice(self._r_lim.start + 6 * i, self._r_lim.start + 6 * i + 6)
+            if (stance[i] and not self._all_limits) or not T > 0.0:
+                # (the OSQP problems hold the swing leg's rows only)
+                rl = slice(self._r_lim.start + nl * i, self._r_lim.start + nl * i + nl)
                 l[rl], u[rl] = -np.inf, np.inf
-            elif P.swing_knee_min > 0.0 and swing_target[6 * i + 5] > 0.0:
-                # the foot is to rise: the knee's lower limit is the bend
+            elif not stance[i] and P.swing_knee_min > 0.0 and swing_target[6 * i + 5] > 0.0:
+                # the foot is to rise: the knee's limit on the straight side is the bend
                 j, Tk = self._knee[i], P.swing_knee_horizon
-                lo = 2.0 * (max(self._q_lo[j], P.swing_knee_min) - qj[j] - Tk * vj[j]) / (Tk * Tk)
                 r = self._r_lim.start + j
-                l[r] = min(max(l[r], lo), u[r])
+                if self._knee_flexion > 0:
+                    lo = 2.0 * (max(self._q_lo[j], P.swing_knee_min) - qj[j] - Tk * vj[j]) \
+                        / (Tk * Tk)
+                    l[r] = min(max(l[r], lo), u[r])
+                else:
+                    hi = 2.0 * (min(self._q_hi[j], -P.swing_knee_min) - qj[j] - Tk * vj[j]) \
+                        / (Tk * Tk)
+                    u[r] = max(min(u[r], hi), l[r])
 
         mode = (bool(stance[0]), bool(stance[1]))
         if self._osqp is not None:
@@ -690,9 +726,12 @@ class WholeBodyController(LeafSystem):
         for i in range(N_FEET):
             if mode[i]:
                 ri.append(self._r_fb.start + 12 * i + np.arange(12))
+        nl = self._n_leg
         for i in range(N_FEET):
-            if not mode[i]:
-                ri.append(self._r_lim.start + 6 * i + np.arange(6))
+            if not mode[i] or self._all_limits:
+                ri.append(self._r_lim.start + nl * i + np.arange(nl))
+        if self._n_upper_lim:
+            ri.append(self._r_lim.start + nl * N_FEET + np.arange(self._n_upper_lim))
         vi, ri = np.concatenate(vi), np.concatenate(ri)
         pat = self._pattern[np.ix_(ri, vi)]
         n, m = len(vi), len(ri)

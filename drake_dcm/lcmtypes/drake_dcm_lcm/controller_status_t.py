@@ -13,11 +13,11 @@ class controller_status_t(object):
     World frame, SI units.
     """
 
-    __slots__ = ["utime", "seq", "dcm", "cop", "cmp", "hdot", "num_footsteps", "footsteps", "mpc_status", "mpc_solve_time", "wbc_status", "wbc_solve_time", "watchdog_state", "dropped_out_of_order", "rejected_malformed", "rejected_nan", "rejected_joint_mismatch"]
+    __slots__ = ["utime", "seq", "dcm", "cop", "cmp", "hdot", "num_footsteps", "footsteps", "mpc_status", "mpc_solve_time", "wbc_status", "wbc_solve_time", "watchdog_state", "dropped_out_of_order", "rejected_malformed", "rejected_nan", "rejected_joint_mismatch", "rejected_wrong_type", "rejected_truncated", "rejected_oversized", "mpc_overruns", "wbc_overruns", "loop_overruns", "loop_lag"]
 
-    __typenames__ = ["int64_t", "int64_t", "double", "double", "double", "double", "int32_t", "double", "int8_t", "double", "int8_t", "double", "int8_t", "int32_t", "int32_t", "int32_t", "int32_t"]
+    __typenames__ = ["int64_t", "int64_t", "double", "double", "double", "double", "int32_t", "double", "int8_t", "double", "int8_t", "double", "int8_t", "int32_t", "int32_t", "int32_t", "int32_t", "int32_t", "int32_t", "int32_t", "int32_t", "int32_t", "int32_t", "double"]
 
-    __dimensions__ = [None, None, [3], [2], [2], [2], None, ["num_footsteps", 3], None, None, None, None, None, None, None, None, None]
+    __dimensions__ = [None, None, [3], [2], [2], [2], None, ["num_footsteps", 3], None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None]
 
     def __init__(self):
         self.utime = 0
@@ -119,6 +119,49 @@ class controller_status_t(object):
         LCM Type: int32_t
         """
 
+        self.rejected_wrong_type = 0
+        """
+        of rejected_malformed: another message type on the channel (fingerprint mismatch)
+        LCM Type: int32_t
+        """
+
+        self.rejected_truncated = 0
+        """
+        of rejected_malformed: shorter than the message it starts
+        LCM Type: int32_t
+        """
+
+        self.rejected_oversized = 0
+        """
+        of rejected_malformed: longer than the message it holds (a fragmented one included)
+        LCM Type: int32_t
+        """
+
+        self.mpc_overruns = 0
+        """
+        real time, counted since start:
+        MPC ticks whose solve took longer than the MPC's time limit
+        LCM Type: int32_t
+        """
+
+        self.wbc_overruns = 0
+        """
+        commands whose whole-body QP took longer than the command period
+        LCM Type: int32_t
+        """
+
+        self.loop_overruns = 0
+        """
+        controller loop steps that ended more than lcm.loop_lag_limit behind real time
+        LCM Type: int32_t
+        """
+
+        self.loop_lag = 0.0
+        """
+        s, how far the controller's clock is behind real time now (0: on time)
+        LCM Type: double
+        """
+
 
     def encode(self):
         buf = BytesIO()
@@ -135,7 +178,7 @@ class controller_status_t(object):
         buf.write(struct.pack(">i", self.num_footsteps))
         for i0 in range(self.num_footsteps):
             buf.write(struct.pack('>3d', *self.footsteps[i0][:3]))
-        buf.write(struct.pack(">bdbdbiiii", self.mpc_status, self.mpc_solve_time, self.wbc_status, self.wbc_solve_time, self.watchdog_state, self.dropped_out_of_order, self.rejected_malformed, self.rejected_nan, self.rejected_joint_mismatch))
+        buf.write(struct.pack(">bdbdbiiiiiiiiiid", self.mpc_status, self.mpc_solve_time, self.wbc_status, self.wbc_solve_time, self.watchdog_state, self.dropped_out_of_order, self.rejected_malformed, self.rejected_nan, self.rejected_joint_mismatch, self.rejected_wrong_type, self.rejected_truncated, self.rejected_oversized, self.mpc_overruns, self.wbc_overruns, self.loop_overruns, self.loop_lag))
 
     @staticmethod
     def decode(data: bytes):
@@ -159,13 +202,13 @@ class controller_status_t(object):
         self.footsteps = []
         for i0 in range(self.num_footsteps):
             self.footsteps.append(struct.unpack('>3d', buf.read(24)))
-        self.mpc_status, self.mpc_solve_time, self.wbc_status, self.wbc_solve_time, self.watchdog_state, self.dropped_out_of_order, self.rejected_malformed, self.rejected_nan, self.rejected_joint_mismatch = struct.unpack(">bdbdbiiii", buf.read(35))
+        self.mpc_status, self.mpc_solve_time, self.wbc_status, self.wbc_solve_time, self.watchdog_state, self.dropped_out_of_order, self.rejected_malformed, self.rejected_nan, self.rejected_joint_mismatch, self.rejected_wrong_type, self.rejected_truncated, self.rejected_oversized, self.mpc_overruns, self.wbc_overruns, self.loop_overruns, self.loop_lag = struct.unpack(">bdbdbiiiiiiiiiid", buf.read(67))
         return self
 
     @staticmethod
     def _get_hash_recursive(parents):
         if controller_status_t in parents: return 0
-        tmphash = (0xd1f7ac4a5aa10bd4) & 0xffffffffffffffff
+        tmphash = (0xaca2b3038433249d) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

@@ -13,6 +13,7 @@ from drake_dcm.lcm_io.raw import RawLcmMessage, shared_deepcopy, to_utime
 from drake_dcm.lcm_io.validation import MODE_DAMPING, MODE_NORMAL, ValidatingMixin, logger
 from drake_dcm.lcm_io.wire import COMMAND
 from drake_dcm.lcmtypes import robot_command_t
+from drake_dcm.systems.whole_body_controller import STATUS_SIZE as WBC_STATUS_SIZE
 
 
 @dataclass(frozen=True)
@@ -22,6 +23,7 @@ class _EncoderMemory:
     seq: int = 0
     nan_count: int = 0
     clip_count: int = 0
+    late_count: int = 0
     __deepcopy__ = shared_deepcopy
 
     @property
@@ -37,8 +39,9 @@ class RobotCommandEncoder(ValidatingMixin, LeafSystem):
 
         name: RobotCommandEncoder
         input_ports: [joint_torques, desired_positions, desired_velocities, stiffness,
-                      damping, watchdog_tripped, state_utime]
-        output_ports: [lcm_message, raw_message, command_mode, nan_count, clip_count]
+                      damping, watchdog_tripped, state_utime, wbc_status]
+        output_ports: [lcm_message, raw_message, command_mode, nan_count, clip_count,
+                       wbc_overruns]
 
     Input ports (vectors in actuator order, n = nu)
       ``joint_torques``       (n) feed-forward torques (the WholeBodyController output).
@@ -48,6 +51,8 @@ class RobotCommandEncoder(ValidatingMixin, LeafSystem):
       ``damping``             (n, optional, default 0) N.m.s/rad.
       ``watchdog_tripped``    (1, optional, default 0) from the RobotStateDecoder.
       ``state_utime``         (1, optional, default 0) utime of the state answered.
+      ``wbc_status``          (optional) the WholeBodyController's ``status`` (its
+                              entry 1 is the solve's wall time, s).
     Output ports
       ``raw_message``   abstract :class:`RawLcmMessage`, the encoded robot_command_t,
                         rebuilt every ``period`` (seq increments, utime = context
@@ -58,6 +63,8 @@ class RobotCommandEncoder(ValidatingMixin, LeafSystem):
       ``command_mode``  (1) mode of the current message.
       ``nan_count``     (1) number of messages turned into DAMPING by a non-finite input.
       ``clip_count``    (1) number of messages in which a torque was clipped.
+      ``wbc_overruns``  (1) number of messages whose torques took the WBC longer than
+                        ``period`` to solve (they left late in a real-time loop).
 
     Mode NORMAL, or DAMPING (feed-forward 0, stiffness 0, desired velocity 0,
     damping = ``damping_gains``) while the watchdog is tripped or when any input is
@@ -67,7 +74,7 @@ class RobotCommandEncoder(ValidatingMixin, LeafSystem):
     Parameters: ``plant`` (for the index maps and effort limits), ``period`` and
     ``offset`` (s) of the periodic update, ``damping_gains`` (as for
     :class:`RobotCommandDecoder`). State: the encoded message, its mode and seq, and
-    the two counters (one abstract value).
+    the three counters (one abstract value).
     """
 
     def __init__(self, plant, period: float = 0.001, damping_gains=None,
@@ -87,7 +94,12 @@ class RobotCommandEncoder(ValidatingMixin, LeafSystem):
         self._kd = self.DeclareVectorInputPort("damping", n)
         self._trip = self.DeclareVectorInputPort("watchdog_tripped", 1)
         self._utime = self.DeclareVectorInputPort("state_utime", 1)
+        self._wbc = self.DeclareVectorInputPort("wbc_status", WBC_STATUS_SIZE)
         self._zero = np.zeros(n)
+        self._nu = n
+        self._gains = (self._qd, self._vd, self._kp, self._kd)
+        # the stacked actuator-order arrays -> the wire's joint order, array by array
+        self._wire = np.concatenate([k * n + jm.u_index for k in range(5)])
         init = self.build_bytes(*(self._zero,) * 5, MODE_DAMPING, 0, 0, 0)
         self.DeclareAbstractState(AbstractValue.Make(_EncoderMemory(init)))
         self.DeclarePeriodicUnrestrictedUpdateEvent(self.period, self.offset, self._on_tick)
@@ -103,16 +115,22 @@ class RobotCommandEncoder(ValidatingMixin, LeafSystem):
             [self._mem(c).nan_count]), st)
         self.DeclareVectorOutputPort("clip_count", 1, lambda c, o: o.SetFromVector(
             [self._mem(c).clip_count]), st)
+        self.DeclareVectorOutputPort("wbc_overruns", 1, lambda c, o: o.SetFromVector(
+            [self._mem(c).late_count]), st)
 
     def build_bytes(self, tau, qd, vd, kp, kd, mode, utime, seq, state_utime) -> bytes:
         """The encoded robot_command_t of actuator-order arrays (DAMPING overrides the
         fields)."""
-        jm = self.jmap
         if mode == MODE_DAMPING:
             tau, vd, kp, kd = self._zero, self._zero, self._zero, self.damping_gains
-        vals = np.concatenate([np.asarray(a, float)[jm.u_index] for a in (tau, qd, vd, kp, kd)])
+        return self._join(np.concatenate((tau, qd, vd, kp, kd)), mode, utime, seq,
+                          state_utime)
+
+    def _join(self, stacked, mode, utime, seq, state_utime) -> bytes:
+        """The message of the five arrays stacked in actuator order (5 nu)."""
+        jm = self.jmap
         return COMMAND.join((int(utime), int(seq), int(state_utime)), jm.n, jm.name_block,
-                            vals, int(mode))
+                            np.asarray(stacked, float)[self._wire], int(mode))
 
     def build(self, *args) -> robot_command_t:
         """:meth:`build_bytes` as a robot_command_t object."""
@@ -122,18 +140,14 @@ class RobotCommandEncoder(ValidatingMixin, LeafSystem):
         t = context.get_time()
         mem = self._mem(context)
         zero = self._zero
-        tau = np.array(self._tau.Eval(context), float)
-        qd = np.array(self._optional(self._qd, context, zero), float)
-        vd = np.array(self._optional(self._vd, context, zero), float)
-        kp = np.array(self._optional(self._kp, context, zero), float)
-        kd = np.array(self._optional(self._kd, context, zero), float)
-        tripped = float(self._optional(self._trip, context, [0.0])[0])
-        su = float(self._optional(self._utime, context, [0.0])[0])
+        opt = [p.Eval(context) if p.HasValue(context) else zero for p in self._gains]
+        tripped = float(self._trip.Eval(context)[0]) if self._trip.HasValue(context) else 0.0
+        su = float(self._utime.Eval(context)[0]) if self._utime.HasValue(context) else 0.0
         state_utime = int(su) if math.isfinite(su) else 0
+        stacked = np.concatenate([self._tau.Eval(context)] + opt)   # tau, qd, vd, kp, kd
         mode = MODE_NORMAL
         nan_count, clip_count = mem.nan_count, mem.clip_count
-        if not np.isfinite(np.concatenate([tau, qd, vd, kp, kd])).all() \
-                or not math.isfinite(tripped):
+        if not (np.isfinite(stacked).all() and math.isfinite(tripped)):
             if nan_count == 0:
                 logger.warning("%s: non-finite controller output at t=%.4f: command "
                                "sent in DAMPING mode (further occurrences only counted)",
@@ -143,13 +157,22 @@ class RobotCommandEncoder(ValidatingMixin, LeafSystem):
         elif tripped > 0.5:
             mode = MODE_DAMPING
         else:
-            lim = self.jmap.limits
-            if np.any(np.abs(tau) > lim):
+            nu, lim = self._nu, self.jmap.limits
+            tau = stacked[:nu]
+            if (np.abs(tau) > lim).any():
                 clip_count += 1
-                tau = np.clip(tau, -lim, lim)
-            kp, kd = np.maximum(kp, 0.0), np.maximum(kd, 0.0)
+                np.clip(tau, -lim, lim, out=tau)
+            np.maximum(stacked[3 * nu:], 0.0, out=stacked[3 * nu:])    # kp, kd >= 0
+        if mode == MODE_DAMPING:
+            # (the desired positions are kept for the record; a non-finite one is sent as
+            # 0, so that the driver does not refuse the damping command itself)
+            qd = stacked[self._nu:2 * self._nu]
+            stacked = np.concatenate((zero, np.where(np.isfinite(qd), qd, 0.0), zero, zero,
+                                      self.damping_gains))
+        late = mem.late_count
+        if self._wbc.HasValue(context) and self._wbc.Eval(context)[1] > self.period:
+            late += 1           # (a NaN solve time is not counted as late)
         seq = mem.seq + 1
-        data = self.build_bytes(tau, qd, vd, kp, kd, mode, to_utime(t), seq, state_utime)
+        data = self._join(stacked, mode, to_utime(t), seq, state_utime)
         state.get_mutable_abstract_state(0).set_value(
-            _EncoderMemory(data, mode, seq, nan_count, clip_count))
-
+            _EncoderMemory(data, mode, seq, nan_count, clip_count, late))

@@ -1,0 +1,75 @@
+"""The real-time mode's counters: MPC ticks over their time limit (MpcTick, the
+DcmMpcController's status), and a controller loop behind real time, both on the status
+channel (controller_status_t) while the controller keeps sending."""
+import copy
+
+import numpy as np
+import pytest
+from pydrake.lcm import DrakeLcm
+from pydrake.systems.analysis import Simulator
+
+from drake_dcm.apps.controller_process import ControllerProcess
+from drake_dcm.config.load import load_scenario
+from drake_dcm.lcm_io.joint_map import JointMap, state_bytes
+from drake_dcm.lcmtypes import controller_status_t
+from drake_dcm.mpc.tick import OK, MpcTick
+from drake_dcm.systems.dcm_mpc_controller import STATUS_INDEX, DcmMpcController
+
+
+def _standing(s):
+    """A CoM state standing between the feet at the scenario's height."""
+    return np.array([0.0, 0.0, s.height.com_height, 0.0, 0.0, 0.0])
+
+
+@pytest.mark.parametrize("limit, over", [(0.0, False), (1e-7, True), (10.0, False)])
+def test_mpc_ticks_over_the_time_limit_are_counted(limit, over):
+    s = load_scenario("paper_comparison")
+    s.mpc.solver.time_limit = limit
+    tick = MpcTick(s)
+    state = tick.initial_state()
+    for k in range(4):
+        state, out = tick.step(state, 0.01 * k, _standing(s))
+    assert out.overruns == state.overruns == (4 if over else 0)
+    if not over:
+        assert out.status == OK and out.failures == 0
+
+
+def test_mpc_status_port_carries_the_overruns():
+    s = load_scenario("paper_comparison")
+    s.mpc.solver.time_limit = 1e-7
+    mpc = DcmMpcController(MpcTick(s))
+    sim = Simulator(mpc)
+    ctx = sim.get_mutable_context()
+    mpc.GetInputPort("com_state").FixValue(ctx, _standing(s))
+    sim.AdvanceTo(0.035)                         # ticks at 0, 10, 20, 30 ms
+    status = mpc.GetOutputPort("status").Eval(ctx)
+    assert status[STATUS_INDEX["overruns"]] == 4
+    assert np.all(np.isfinite(mpc.GetOutputPort("desired_cop").Eval(ctx)))
+
+
+def test_a_loop_behind_real_time_says_so_on_the_status_channel():
+    s = load_scenario("paper_comparison")
+    s.lcm.loop_lag_limit = 0.004
+    lcm = DrakeLcm("memq://")
+    status = []
+    lcm.Subscribe(s.lcm.status_channel, status.append)
+    ctl = ControllerProcess(copy.deepcopy(s), lcm, realtime_rate=1.0, pace_to_robot=False)
+    plant = ctl.parts["plant"]
+    pctx = plant.CreateDefaultContext()
+    ctl.parts["robot"].standing_posture(plant, pctx,
+                                        com_height=ctl.parts["scenario"].height.com_height)
+    x = np.concatenate([plant.GetPositions(pctx), np.zeros(plant.num_velocities())])
+    lcm.Publish(s.lcm.state_channel, state_bytes(JointMap(plant), x, 0, 1))
+    ctl.wait_first_state(timeout=2.0)
+    ctl.advance_to(0.03)          # (the first ticks, cold, may be late already)
+    n0 = ctl.loop_overruns
+    ctl.wall_start -= 0.5                        # the loop falls half a second behind
+    ctl.advance_to(0.08)
+    assert ctl.loop_overruns - n0 == 5           # every 10 ms step since
+    lcm.HandleSubscriptions(0)
+    m = controller_status_t.decode(status[-1])
+    assert m.loop_overruns >= n0 + 3 and 0.4 < m.loop_lag < 1.0
+    c = ctl.counters()
+    assert c["loop_overruns"] == ctl.loop_overruns >= m.loop_overruns
+    assert c["loop_lag_max_s"] > 0.4 and c["mpc_overruns"] >= 0 and c["wbc_overruns"] >= 0
+    assert c["commands_sent"] >= 35            # it kept sending (500 Hz)
