@@ -1,4 +1,4 @@
-"""Each LeafSystem built alone, with known inputs."""
+"""LipmPlant: the reduced model the MPC is proven on (eqs. 1, 5, 7 with the real support polygon)."""
 import math
 
 import numpy as np
@@ -7,10 +7,8 @@ from pydrake.systems.analysis import Simulator
 
 from drake_dcm.model.gait import FootstepPlan, distance_outside
 from drake_dcm.model.height import HeightPlan
-from drake_dcm.systems.dcm_mpc_controller import DcmMpcController
 from drake_dcm.systems.lipm_plant import LipmPlant
-from drake_dcm.systems.push_disturbance import PushDisturbance
-from drake_dcm.mpc.tick import BAD_STATE, OK, MpcTick
+
 
 
 def _plant(s):
@@ -24,16 +22,14 @@ def _fix(system, context, values):
         system.GetInputPort(name).FixValue(context, np.asarray(v, dtype=float))
 
 
-def test_push_disturbance_window():
-    p = PushDisturbance([100.0, -50.0], start=1.0, duration=0.1)
-    ctx = p.CreateDefaultContext()
-    samples = []
-    for k in range(0, 2000):
-        ctx.SetTime(k * 1e-3)
-        samples.append(p.get_output_port().Eval(ctx)[0])
-    assert sum(1 for v in samples if v == 100.0) == 100
-    ctx.SetTime(1.05)
-    assert np.allclose(p.get_output_port().Eval(ctx), [100.0, -50.0, 0.0])
+def _closed_loop(s, block):
+    from drake_dcm.stations.lipm_station import build_lipm
+    diagram, parts = build_lipm(s, log=False, block=block)
+    sim = Simulator(diagram)
+    plant = parts["plant"]
+    ctx = plant.GetMyContextFromRoot(sim.get_context())
+    sim.Initialize()
+    return sim, plant, ctx
 
 
 def test_lipm_plant_equilibrium_and_push(comparison):
@@ -90,61 +86,6 @@ def test_lipm_plant_places_foot_at_adjusted_step(comparison):
                        "external_force": [0, 0, 0]})
     ctx2.SetTime(plan.liftoff[0] + 0.1)
     assert np.all(np.isnan(plant.GetOutputPort("feet").Eval(ctx2)[:3]))   # left foot in the air
-
-
-def test_dcm_mpc_controller_alone(comparison):
-    ctrl = DcmMpcController(MpcTick(comparison))
-    ctx = ctrl.CreateDefaultContext()
-    ctrl.GetInputPort("com_state").FixValue(ctx, [0.0, 0.0, 0.85, 0.0, 0.0, 0.0])
-    sim = Simulator(ctrl, ctx)
-    sim.AdvanceTo(0.05)
-    status = ctrl.GetOutputPort("status").Eval(ctx)
-    assert status[0] == OK and status[1] > 0
-    cop = ctrl.GetOutputPort("desired_cop").Eval(ctx)
-    plan = ctrl.tick.plan
-    assert distance_outside(plan.support_polygon(0.05), cop) < 1e-4
-    steps = ctrl.GetOutputPort("footsteps").Eval(ctx).reshape(-1, 3)
-    assert steps.shape == (3, 3) and np.all(np.isfinite(steps))
-    for name in ("desired_dcm", "desired_com", "desired_cmp", "desired_hdot", "desired_h"):
-        assert np.all(np.isfinite(ctrl.GetOutputPort(name).Eval(ctx)))
-
-
-def test_dcm_mpc_controller_holds_on_nan_state(comparison):
-    ctrl = DcmMpcController(MpcTick(comparison))
-    ctx = ctrl.CreateDefaultContext()
-    port = ctrl.GetInputPort("com_state")
-    port.FixValue(ctx, [0.0, 0.0, 0.85, 0.0, 0.0, 0.0])
-    sim = Simulator(ctrl, ctx)
-    sim.AdvanceTo(0.03)
-    before = ctrl.GetOutputPort("desired_cop").Eval(ctx).copy()
-    port.FixValue(ctx, [np.nan, 0.0, 0.85, 0.0, np.inf, 0.0])
-    sim.AdvanceTo(0.06)
-    status = ctrl.GetOutputPort("status").Eval(ctx)
-    assert status[0] == BAD_STATE and status[4] >= 3
-    assert np.allclose(ctrl.GetOutputPort("desired_cop").Eval(ctx), before)
-    for name in ("desired_dcm", "desired_com", "desired_cop", "desired_cmp", "desired_hdot", "footsteps"):
-        assert np.all(np.isfinite(ctrl.GetOutputPort(name).Eval(ctx)))
-
-
-def test_push_force_is_a_context_parameter():
-    p = PushDisturbance([100.0, 0.0], start=1.0, duration=0.1)
-    ctx = p.CreateDefaultContext()
-    ctx.SetTime(1.05)
-    assert p.get_output_port().Eval(ctx)[0] == 100.0
-    p.set_force(ctx, [0.0, -30.0])          # at the same time: the output's cache follows
-    assert np.array_equal(p.get_output_port().Eval(ctx), [0.0, -30.0, 0.0])
-    with pytest.raises(ValueError, match="push.force"):
-        p.set_force(ctx, [math.nan, 0.0])
-
-
-def _closed_loop(s, block):
-    from drake_dcm.stations.lipm_station import build_lipm
-    diagram, parts = build_lipm(s, log=False, block=block)
-    sim = Simulator(diagram)
-    plant = parts["plant"]
-    ctx = plant.GetMyContextFromRoot(sim.get_context())
-    sim.Initialize()
-    return sim, plant, ctx
 
 
 @pytest.mark.parametrize("mode,force,start,duration", [
