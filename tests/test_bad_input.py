@@ -245,3 +245,46 @@ def test_sweep_progress_only_on_a_terminal(capsys, monkeypatch, tty):
 def test_output_names_refused_before_the_run(capsys, no_work, argv, message):
     assert main(argv) == 2
     assert message in _one_line(capsys)
+
+
+STAIRS = (resources.files("drake_dcm.config") / "scenarios" / "stairs_up.yaml").read_text()
+
+TERRAIN_CASES = [       # the bad input of uneven terrain, on stairs_up
+    ("{side: right, position: [0.35, -0.1]}", "{side: right, position: [0.35, 0.05]}",
+     "gait.footsteps[1]: the right foot at [0.35, 0.05] overlaps the other foot"),
+    ("{side: left, position: [0.35, 0.1]}  ",
+     "{side: left, position: [0.35, 0.1], region: [0.40, 0.45, 0.0, 0.2]}",
+     "gait.footsteps[0].region: its region x [0.4, 0.45], y [0, 0.2] does not contain"),
+    ("{side: left, position: [0.35, 0.1]}  ", "{side: left, position: [0.25, 0.1]}",
+     "gait.footsteps[0].region: its terrain box's (terrain.boxes[0]"),
+    ("    max_rise: 0.25", "    max_rise: 0.10",
+     "gait.footsteps[0].position: a rise of 0.15 m from the stance foot"),
+    ("- {center: [0.35, 0.0], size: [0.30, 1.0], top: 0.15}",
+     "- {center: [0.2, 0.0], size: [0.30, 1.0], top: 0.15}",
+     "terrain.boxes[0]: intersects the initial left foot"),
+    ("{side: left, position: [0.35, 0.1]}  ", "{side: left, position: [0.35, 0.1, 0.2]}",
+     "gait.footsteps[0].position: z = 0.2 m is not the height of the terrain"),
+    ("{side: left, position: [0.35, 0.1]}  ", "{side: left, position: [0.35]}",
+     "gait.footsteps[0].position: expected [x, y] or [x, y, z]"),
+    ("{side: left, position: [0.35, 0.1]}  ", "{side: left, position: [0.35, 0.1, 0.15, 1.0]}",
+     "gait.footsteps[0].position: at most 3 values"),
+]
+
+
+@pytest.mark.parametrize("old,new,message", TERRAIN_CASES)
+def test_bad_terrain_input(tmp_path, capsys, old, new, message):
+    assert old in STAIRS
+    p = tmp_path / "bad.yaml"
+    p.write_text(STAIRS.replace(old, new, 1))
+    assert main(["simulate", str(p)]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0], err
+
+
+def test_stairs_with_z_given_load(tmp_path):
+    """The same stairs with each footstep's z given (equal to its tread's) load."""
+    from drake_dcm.config.load import load_scenario
+    p = tmp_path / "z.yaml"
+    p.write_text(STAIRS.replace("position: [0.35, 0.1]", "position: [0.35, 0.1, 0.15]", 1))
+    s = load_scenario(str(p))
+    assert s.gait.footsteps[0].position == [0.35, 0.1, 0.15]

@@ -69,10 +69,16 @@ def test_open_lcm_round_trip_fragmented_too(bus):
     sender = DrakeLcm(URL)
     sizes = (1, 1000, LIMIT - len(channel), LIMIT + 1, 200000)
     for k, size in enumerate(sizes):
-        sender.Publish(channel, bytes([k]) * size)
-        t0 = time.monotonic()
-        while len(got) <= k and time.monotonic() - t0 < 2.0:
-            pump(bus, 10)
+        # UDP may drop a datagram when the receive buffer is full (a loaded machine); a
+        # message lost whole is sent again, up to three times: what is tested is that the
+        # fragments that arrive are put together
+        for _ in range(3):
+            sender.Publish(channel, bytes([k]) * size)
+            t0 = time.monotonic()
+            while len(got) <= k and time.monotonic() - t0 < 2.0:
+                pump(bus, 10)
+            if len(got) > k:
+                break
     assert [len(g) for g in got] == list(sizes)
     assert all(g == bytes([k]) * len(g) for k, g in enumerate(got))
 

@@ -108,7 +108,7 @@ def test_lipm_plant_block_mode_is_the_per_step_plant(comparison, mode, force, st
         simk.AdvanceTo(k * period)
         x1, xk = p1._xv(c1), pk._xv(ck)
         assert np.array_equal(x1, xk), (k * period, np.flatnonzero(x1 != xk))
-        landed = max(landed, int(x1[-p1.nf:].sum()))
+        landed = max(landed, int(p1.placed(x1).sum()))
     fell = p1.GetOutputPort("fallen").Eval(c1)[0] > 0.5
     assert fell == (force[0] > 0)
     assert fell or landed == p1.nf               # (the two initial feet count as landed)

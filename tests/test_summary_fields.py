@@ -191,7 +191,7 @@ def _humanoid_log(plan, s):
         wbc_solve_s=wbc_s, wbc_ok=ok, wbc_iterations=iters, wbc_cpu_s=0.5 * wbc_s[ok > 0.5],
         wbc_failures=np.array(10.0), realtime_factor=np.array(0.4), cpu_time=np.array(8.0),
         wall_time=np.array(10.0), t_stop=log["t_end"].copy(),
-        retarget_until=np.array(s.humanoid.swing.retarget_until))
+        retarget_until=np.array(0.8))
     log["mpc_solve_s"] = np.full(m, 2e-3)
     return log, pos, dict(hdes=hdes, L=L, k0=k0)
 
@@ -227,6 +227,10 @@ def test_humanoid_summary_numbers_of_a_known_log(case):
     assert td[0] == pytest.approx(0.0, abs=1e-9) and td[2] == pytest.approx(0.0, abs=1e-9)
     last = sm["touchdown_error_vs_last_mpc_step_m"]
     assert last[1] == pytest.approx(round(math.hypot(0.06, 0.02), 4))
+    # re-targeted until the touchdown (the default), the commit is the last tick
+    assert s.humanoid.swing.retarget_until == 1.0
+    full = humanoid_summary(dict(log, retarget_until=np.array(1.0)), plan, s)
+    assert full["touchdown_error_m"][1] == pytest.approx(last[1])
     assert sm["contact_patch_half_m"] == [float(x) for x in plan.foot_half]
     _field(sm, "measured_cop_outside_patch_m.max", 0.02)
     _field(sm, "peak_hdot_measured_Nm", 5.0)

@@ -537,3 +537,46 @@ def test_all_joint_limits_stop_an_arm_in_time(standing):
     assert acc[True] < bound + 0.1, acc
     # 8 torso and arm rows more, and a torque row for each of the 6 arm actuators
     assert rows[True][0] - rows[False][0] == 8 + 6 and rows[True][1] == robot.num_joints
+
+
+@pytest.mark.parametrize("sched", [(1.0, 1.0), (1.0, 0.0)])
+def test_cost_is_the_weighted_least_squares_of_the_tasks(standing, sched):
+    """The QP's cost after a solve is the weighted sum of the task residuals and of the
+    torque term: Q = 2 A^T W A + 2 w_tau (S A_dyn)^T (S A_dyn) + 2 diag(reg),
+    lin = -2 A^T W b + 2 w_tau (S A_dyn)^T S h, from the task rows, weights and the
+    dynamics rows the solve built (h = C v - tau_g + joint damping at the state), and the
+    contact mode's OSQP values are its entries in the scaled variables (``reg`` holds
+    the factor 2)."""
+    plant, ctx, _ = standing
+    wbc = WholeBodyController(plant, mu=0.7, params=walking_wbc_params())
+    rng = np.random.default_rng(3)
+    pc = plant.CreateDefaultContext()
+    plant.SetPositions(pc, plant.GetPositions(ctx))
+    plant.SetVelocities(pc, 0.2 * rng.standard_normal(plant.num_velocities()))
+    x = plant.GetPositionsAndVelocities(pc)
+    c = plant.CalcCenterOfMassPositionInWorld(pc)
+    target = np.zeros(12)
+    right = robot.sole_frames(plant)[1].CalcPoseInWorld(pc).translation()
+    target[6:9] = right + [0.05, 0.0, 0.03]
+    sol = wbc.solve(x, c + [0.01, 0.0, 0.0], np.zeros(3), np.zeros(3), np.zeros(3),
+                    np.array(sched), target)
+    assert sol.ok
+    P = wbc.params()
+    A, b, w = wbc._A_task, wbc._b_task, wbc._w_task
+    if sched[1] == 0.0:
+        assert w[12:18].min() > 0.0 and np.abs(A[12:18]).max() > 0.0     # the swing rows
+    v = x[plant.num_positions():]
+    h = plant.CalcBiasTerm(pc) - plant.CalcGravityGeneralizedForces(pc) + wbc._damping * v
+    SA, Sh = wbc._A_dyn[wbc._v_act], h[wbc._v_act]
+    Q = 2.0 * A.T @ (w[:, None] * A) + 2.0 * P.w_tau * SA.T @ SA + np.diag(wbc._reg)
+    lin = -2.0 * A.T @ (w * b) + 2.0 * P.w_tau * SA.T @ Sh
+    scale = np.abs(Q).max()
+    assert np.abs(wbc._kbuf["Q"] - Q).max() < 1e-12 * scale
+    assert np.abs(wbc._kbuf["lin"] - lin).max() < 1e-12 * max(np.abs(lin).max(), 1.0)
+    md = wbc._modes[(sched[0] > 0.5, sched[1] > 0.5)]
+    vi, d = md["vi"], md["d"]
+    Qr = (d[:, None] * Q[np.ix_(vi, vi)] * d[None, :])
+    Pr = md["Pm"].copy()
+    Pr.data = md["Px"]
+    assert np.abs(Pr.toarray() - np.triu(Qr)).max() < 1e-12 * np.abs(Qr).max()
+    assert np.abs(md["q"] - d * lin[vi]).max() < 1e-12 * max(np.abs(lin).max(), 1.0)

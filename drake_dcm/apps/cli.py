@@ -1,5 +1,5 @@
-"""`drake-dcm`: simulate | scenarios | robots | config | sweep | bench | controller |
-robot-sim | plot-log | compare-logs.
+"""`drake-dcm`: simulate | scenarios | robots | config | sweep | diagnose | bench |
+controller | robot-sim | plot-log | compare-logs.
 
 User errors (bad scenario, bad option, unreadable file) print one line
 ``drake-dcm: error: ...`` on stderr and exit with status 2, without a traceback.
@@ -18,11 +18,11 @@ class _Parser(argparse.ArgumentParser):
 
 
 def parser() -> argparse.ArgumentParser:
-    from drake_dcm.apps import (bench, compare_logs, lcm_commands, robots, scenarios, simulate,
-                                sweep)
+    from drake_dcm.apps import (bench, compare_logs, diagnose, lcm_commands, robots, scenarios,
+                                simulate, sweep)
     p = _Parser(prog="drake-dcm", description=" ".join(__doc__.split("\n\n")[0].split()))
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
-    for app in (scenarios, robots, simulate, sweep, compare_logs, bench):
+    for app in (scenarios, robots, simulate, sweep, diagnose, compare_logs, bench):
         app.add_parser(sub)
     lcm_commands.add_lcm_parsers(sub)
     return p

@@ -188,19 +188,65 @@ def capturability_limit(s, case: Case) -> float | None:
     xi0 = float((nominal_dcm(plan, height, case.start) - stance) @ d)
     sl = s.mpc.step_limits
     p = cap.CapturabilityParams(
-        mass=s.robot.mass, dz=float(height.z(case.start)) - height.ground,
+        mass=s.robot.mass, dz=float(height.z(case.start) - height.ground_at(case.start)),
         foot_half_x=plan.foot_half[0], foot_half_y=plan.foot_half[1],
         max_step_forward=sl.max_forward, max_step_backward=sl.max_backward,
         min_width=sl.min_width, max_width=sl.max_width, ssp=plan.ssp, dsp=plan.middle_dsp,
         t_into_ssp=case.start - plan.liftoff[j], push_duration=s.push.duration,
-        hdot_max=s.robot.hdot_max, h_max=s.robot.h_max)
+        hdot_max=s.robot.hdot_max, h_max=s.robot.h_max,
+        **swing_reach_along(s, plan, j, case.start, stance, d))
     remaining = plan.n_steps - j
     planned = None
     if "steps" not in case.mode:
         planned = [float((plan.nominal[2 + k] - stance) @ d) for k in range(j, plan.n_steps)]
+    regions, edges = terrain_bounds(plan, phase.support[0], j, d)
     # The controller's plan fixes the step count and timing: every remaining step is taken.
     return cap.max_push(p, case.direction, remaining, "cmp" in case.mode, xi0=xi0,
-                        swing_side=plan.sides[2 + j], planned=planned, exact=True)
+                        swing_side=plan.sides[2 + j], planned=planned, exact=True,
+                        regions=regions, edges=edges)
+
+
+def swing_reach_along(s, plan, j: int, t: float, stance, d) -> dict:
+    """The swing-reach rule along the push direction ``d`` (the capturability's
+    ``first_step_reach`` and ``swing_reach``): the interval footstep j's swing foot, on
+    its nominal path at t, can still land in, along s from the ``stance`` foot's centre,
+    and the reach of a whole swing from rest; {} without swing limits."""
+    from drake_dcm.model.swing_reach import (SwingLimits, evaluate, previous_same_side,
+                                             reach_interval, rest_reach)
+    limits = SwingLimits.from_scenario(s)
+    if not limits.active:
+        return {}
+    p0 = plan.nominal[previous_same_side(plan)[j]]
+    x, v, a = evaluate(p0, np.zeros(2), np.zeros(2), plan.nominal[2 + j], plan.ssp,
+                       t - plan.liftoff[j])
+    lo, hi = reach_interval(x, v, a, plan.touchdown[j] - t, limits)
+    ends = sorted(float((np.asarray(e) - stance) @ d) for e in (lo, hi))
+    return dict(first_step_reach=(ends[0], ends[1]), swing_reach=rest_reach(plan.ssp, limits))
+
+
+def terrain_bounds(plan, stance: int, j: int, d):
+    """(regions, edges) of :func:`~drake_dcm.model.capturability.max_push` along the push
+    direction ``d`` for the stance foothold ``stance`` and the footsteps from ``j`` on:
+    each step's region along s, and each foot's surface's far edge along s (its
+    support, ``plan.support_margin`` inside the edges); (None, None) on flat ground."""
+    if not (plan.clipped or plan.has_regions):
+        return None, None
+    from drake_dcm.model.terrain import support_rectangle
+    st = plan.nominal[stance]
+
+    def along(lo, hi):
+        a, b = float((np.asarray(lo) - st) @ d), float((np.asarray(hi) - st) @ d)
+        return min(a, b), max(a, b)
+    regions = []
+    for k in range(j, plan.n_steps):
+        lo, hi = plan.regions[2 + k]
+        regions.append(along(lo, hi) if np.all(np.isfinite([lo, hi])) else None)
+    edges = []
+    for f in [stance] + list(range(2 + j, 2 + plan.n_steps)):
+        sf = plan.surfaces[f]
+        edges.append(along(*support_rectangle(sf, plan.support_margin))[1]
+                     if sf is not None and sf.bounded else math.inf)
+    return regions, edges
 
 
 # ------------------------------------------------------------------ the sweep

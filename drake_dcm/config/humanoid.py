@@ -20,8 +20,13 @@ class Swing:
                         ge=0.0, le=1.0)
     touchdown_depth: float = param(0.005, "the target ends this far below the footstep (firm "
                                    "contact)", unit="m", ge=0.0, le=0.1)
-    retarget_until: float = param(0.8, "swing phase after which the end point is frozen",
+    # 1: the swing follows the MPC's footstep to the touchdown, within the foot's reach
+    # (mpc.step_limits.swing_max_*, the swing-reach rule the MPC bounds the footstep by)
+    retarget_until: float = param(1.0, "swing phase after which the end point is frozen",
                                   ge=0.0, le=1.0)
+    edge_clearance: float = param(0.03, "uneven terrain: how far the sole stays from the edge "
+                                  "between two surfaces of different height it passes over, "
+                                  "above it and ahead of it", unit="m", ge=0.0, le=0.5)
 
 
 @dc.dataclass

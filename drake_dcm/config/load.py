@@ -22,6 +22,7 @@ import typing
 from importlib import resources
 from pathlib import Path
 
+import numpy as np
 from pydrake.common.yaml import yaml_dump, yaml_load_data, yaml_load_typed
 
 from drake_dcm.config.fields import _check_value, check_bounds, check_fields
@@ -36,6 +37,10 @@ def validate(s: Scenario) -> Scenario:
     """The declared bounds of every field and the rules between fields. Returns ``s``."""
     check_bounds(s)
     g = s.gait
+    for i, f in enumerate(g.footsteps):
+        if len(f.position) not in (2, 3):
+            raise ConfigError(f"gait.footsteps[{i}].position: expected [x, y] or [x, y, z], "
+                              f"got {len(f.position)} values")
     feet = {"left": g.left_foot, "right": g.right_foot}
     if g.left_foot[1] <= g.right_foot[1]:
         raise ConfigError("gait.left_foot: the left foot must be left of the right foot (legs cross)")
@@ -75,7 +80,87 @@ def validate(s: Scenario) -> Scenario:
     if hm.wbc.contact_half_size and len(hm.wbc.contact_half_size) != 2:
         raise ConfigError(f"humanoid.wbc.contact_half_size: expected [] or [x, y], got "
                           f"{hm.wbc.contact_half_size}")
+    _validate_terrain(s)
     return s
+
+
+def _fmt(v) -> str:
+    return "[" + ", ".join(f"{float(x):g}" for x in v) + "]"
+
+
+def _validate_terrain(s: Scenario) -> None:
+    """The rules of 3-D footsteps and terrain: each footstep's [x, y(, z)] and region,
+    boxes above the floor and clear of the initial stance, no foot standing in a box or
+    on the other foot, regions that contain their footsteps, and rises and drops the
+    legs reach (``mpc.step_limits.max_rise`` / ``max_drop``)."""
+    from drake_dcm.model.gait import foothold_geometry
+
+    g, floor = s.gait, s.height.ground
+    for i, f in enumerate(g.footsteps):
+        r = f.region
+        if r and (len(r) != 4 or not (r[0] < r[1] and r[2] < r[3])):
+            raise ConfigError(f"gait.footsteps[{i}].region: expected [] or [x_min, x_max, "
+                              f"y_min, y_max] with min < max, got {_fmt(r)}")
+    for i, b in enumerate(s.terrain.boxes):
+        if b.top <= floor:
+            raise ConfigError(f"terrain.boxes[{i}].top: must be above the floor (height.ground "
+                              f"{floor:g}), got {b.top:g}")
+    geo = foothold_geometry(s)
+    terrain, hts, surf = geo["terrain"], geo["heights"], geo["surfaces"]
+    sole = np.array([0.5 * s.robot.foot_length, 0.5 * s.robot.foot_width])
+    for k, (name, p) in enumerate((("left_foot", g.left_foot), ("right_foot", g.right_foot))):
+        c = np.asarray(p[:2], float)
+        for b in terrain.overlapping(c - sole, c + sole):
+            if terrain.boxes[b].top > hts[k] + 1e-9:
+                raise ConfigError(f"terrain.boxes[{b}]: intersects the initial {name.split('_')[0]} "
+                                  f"foot at {_fmt(c)} (its top {terrain.boxes[b].top:g} m is above "
+                                  f"the foot's {hts[k]:g} m)")
+    if abs(hts[0] - hts[1]) > 1e-9:
+        raise ConfigError(f"gait.right_foot: the initial feet must stand at one height (left "
+                          f"{hts[0]:g} m, right {hts[1]:g} m)")
+    sl = s.mpc.step_limits
+    latest = {"left": 0, "right": 1}
+    pos = {0: np.asarray(g.left_foot[:2], float), 1: np.asarray(g.right_foot[:2], float)}
+    for i, f in enumerate(g.footsteps):
+        k = 2 + i
+        c = np.asarray(f.position[:2], float)
+        where = f"gait.footsteps[{i}]"
+        z = geo["given_z"][i]
+        if z is not None and abs(z - hts[k]) > 1e-6:
+            src = f"terrain.boxes[{surf[k].box}]" if surf[k].bounded else "the floor"
+            raise ConfigError(f"{where}.position: z = {z:g} m is not the height of the terrain "
+                              f"under the foot ({hts[k]:g} m, {src})")
+        for b in terrain.overlapping(c - sole, c + sole):
+            if terrain.boxes[b].top > hts[k] + 1e-9:
+                raise ConfigError(f"{where}: the {f.side} foot at {_fmt(c)} stands in "
+                                  f"terrain.boxes[{b}] (its top {terrain.boxes[b].top:g} m is "
+                                  f"above the foot's surface at {hts[k]:g} m)")
+        # A foot placed onto the other: its centre on the other's sole. (Soles that only
+        # touch at their edges, feet side by side, are a plan the MPC handles.)
+        other = latest["right" if f.side == "left" else "left"]
+        d = np.abs(c - pos[other])
+        if np.all(d < sole - 1e-9):
+            raise ConfigError(f"{where}: the {f.side} foot at {_fmt(c)} overlaps the other foot "
+                              f"at {_fmt(pos[other])} (its centre on the other's "
+                              f"{2 * sole[0]:g} x {2 * sole[1]:g} m sole)")
+        reg = geo["regions"][k]
+        if reg is not None:
+            lo, hi = np.asarray(reg[0], float), np.asarray(reg[1], float)
+            if np.any(c < lo - 1e-9) or np.any(c > hi + 1e-9):
+                box = f"its terrain box's (terrain.boxes[{surf[k].box}], terrain.region_margin " \
+                      f"{s.terrain.region_margin:g} m)" if geo["derived"][i] else "its"
+                raise ConfigError(f"{where}.region: {box} region x {_fmt([lo[0], hi[0]])}, "
+                                  f"y {_fmt([lo[1], hi[1]])} does not contain the footstep at "
+                                  f"{_fmt(c)}")
+        rise = hts[k] - hts[other]
+        if rise > sl.max_rise + 1e-9:
+            raise ConfigError(f"{where}.position: a rise of {rise:g} m from the stance foot; the "
+                              f"legs reach mpc.step_limits.max_rise = {sl.max_rise:g} m")
+        if -rise > sl.max_drop + 1e-9:
+            raise ConfigError(f"{where}.position: a drop of {-rise:g} m from the stance foot; the "
+                              f"legs reach mpc.step_limits.max_drop = {sl.max_drop:g} m")
+        latest[f.side] = k
+        pos[k] = c
 
 
 def shipped_scenarios() -> list[str]:

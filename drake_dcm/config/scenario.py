@@ -35,8 +35,14 @@ class Robot:
 @dc.dataclass
 class Footstep:
     side: str = param("left", "which foot is placed", choices=("left", "right"))
-    position: list[float] = param(doc="[x, y] of the foot centre", unit="m", length=2,
+    position: list[float] = param(doc="[x, y] of the foot centre, or [x, y, z] with z the "
+                                  "height of the sole (without z: the terrain's height under "
+                                  "the centre)", unit="m", max_length=3,
                                   factory=lambda: [0.0, 0.0])
+    region: list[float] = param(doc="[x_min, x_max, y_min, y_max]: where the MPC may move the "
+                                "foot centre (a stone, a tread); []: from its terrain box "
+                                "when terrain.regions, else none (the reach limits only)",
+                                unit="m", max_length=4, factory=list)
 
 
 @dc.dataclass
@@ -60,8 +66,9 @@ class Gait:
 
 @dc.dataclass
 class Height:
-    """The CoM height above the ground: constant, or a smooth change over some steps."""
-    com_height: float = param(0.85, "CoM height above the ground at t = 0", unit="m", gt=0.1,
+    """The CoM height above the support: constant, or a smooth change over some steps; on
+    uneven terrain it follows the footholds' heights (see drake_dcm.model.height)."""
+    com_height: float = param(0.85, "CoM height above the support at t = 0", unit="m", gt=0.1,
                               le=10.0)
     change: float = param(0.0, "total height change (negative: lowering)", unit="m")
     change_steps: list[int] = param(doc="[first, last] step (1-based) of the change", length=2,
@@ -79,6 +86,18 @@ class StepLimits:
     max_width: float = param(0.40, "largest lateral distance between the feet", unit="m", gt=0.0)
     com_distance: float = param(0.60, "eq. (15): |p_j - x(t_touchdown)| <= l per axis", unit="m",
                                 gt=0.0)
+    max_rise: float = param(0.25, "highest footstep above the stance foot (a step up)", unit="m",
+                            ge=0.0)
+    max_drop: float = param(0.25, "lowest footstep below the stance foot (a step down)", unit="m",
+                            ge=0.0)
+    # the swing-reach rule (drake_dcm.model.swing_reach): the footstep of a swing under way
+    # stays where the foot can still land, for the MPC, both robots' swing feet and the
+    # capturability yardstick alike
+    swing_max_speed: float = param(3.0, "the swing foot's largest horizontal speed per axis "
+                                   "(0: no bound)", unit="m/s", ge=0.0)
+    swing_max_acceleration: float = param(30.0, "the swing foot's largest horizontal "
+                                          "acceleration per axis (0: no bound)", unit="m/s^2",
+                                          ge=0.0)
 
 
 @dc.dataclass
@@ -186,6 +205,33 @@ class Sim:
 
 
 @dc.dataclass
+class TerrainBox:
+    """A box standing on the floor (height.ground): a stair tread, a stepping stone."""
+    center: list[float] = param(doc="[x, y] of its top's centre", unit="m", length=2,
+                                factory=lambda: [0.0, 0.0])
+    size: list[float] = param(doc="[length along x, width along y] of its top", unit="m",
+                              length=2, gt=0.0, le=100.0, factory=lambda: [0.3, 1.0])
+    top: float = param(0.15, "height of its top surface", unit="m", ge=-10.0, le=10.0)
+
+
+@dc.dataclass
+class Terrain:
+    """Uneven terrain: boxes on the floor. Each footstep stands on the top under its centre;
+    the simulated humanoid collides with the boxes."""
+    boxes: list[TerrainBox] = param(doc="the boxes", max_length=MAX_FOOTSTEPS, factory=list)
+    regions: bool = param(True, "a footstep on a box without its own region may be moved "
+                          "within the box's top, region_margin inside its edges")
+    region_margin: float = param(0.02, "a derived region keeps the contact patch (or, on a top "
+                                 "shorter than the patch, the foot centre) this far inside the "
+                                 "top's edges", unit="m", ge=0.0, le=1.0)
+    support_margin: float = param(0.02, "a foot's support on a box top (the CoP bounds, the "
+                                  "whole-body controller's contact forces) stays this far "
+                                  "inside the top's edges, where the foot would roll; the "
+                                  "simulated soles' contact points are this far apart",
+                                  unit="m", gt=0.0, le=0.1)
+
+
+@dc.dataclass
 class Scenario:
     name: str = param("", "name (default: the file's stem)")
     description: str = param("", "one line for `drake-dcm scenarios`")
@@ -194,6 +240,7 @@ class Scenario:
     height: Height = param(doc="", factory=Height)
     mpc: Mpc = param(doc="", factory=Mpc)
     push: Push = param(doc="", factory=Push)
+    terrain: Terrain = param(doc="", factory=Terrain)
     sim: Sim = param(doc="", factory=Sim)
     humanoid: Humanoid = param(doc="", factory=Humanoid)
     lcm: LcmConfig = param(doc="", factory=LcmConfig)

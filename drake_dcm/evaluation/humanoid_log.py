@@ -58,4 +58,19 @@ def make_humanoid_log(parts, L, wall, t_end, fell_at, t_stop) -> dict:
         cpu_time=np.array(parts.get("cpu_time", np.nan)),
         wbc_cpu_s=wst[ok, 3],
         retarget_until=np.array(parts["scenario"].humanoid.swing.retarget_until),
+        **_diagnosis_keys(parts, L),
     )
+
+
+def _diagnosis_keys(parts, L) -> dict:
+    """What :mod:`drake_dcm.evaluation.diagnosis` needs besides the signals: the robot,
+    the plan's timing, the push, the MPC's budget and the QP's corner forces."""
+    s, plan = parts["scenario"], parts["plan"]
+    return dict(
+        robot=np.array(s.humanoid.robot), scenario=np.array(s.name),
+        push_start=np.array(s.push.start), push_duration=np.array(s.push.duration),
+        liftoff=plan.liftoff.copy(), touchdown=plan.touchdown.copy(),
+        step_sides=np.array([0 if side == "left" else 1 for side in plan.sides[2:]]),
+        mpc_hdot_max=np.array(s.robot.hdot_max), mpc_h_max=np.array(s.robot.h_max),
+        wbc_k_ang_momentum=np.array(s.humanoid.wbc.k_ang_momentum),
+        qp_forces=L["qp_forces"].data().T if "qp_forces" in L else np.zeros((0, 24)))

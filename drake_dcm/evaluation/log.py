@@ -32,7 +32,7 @@ def make_log(run: dict) -> dict:
     final = L["mpc_footsteps"].data().T[-1].reshape(-1, 3) if plan.n_steps else np.zeros((0, 3))
     planned = np.zeros((plan.n_steps, 3))
     planned[:, :2] = plan.nominal[2:]
-    planned[:, 2] = height.ground
+    planned[:, 2] = plan.heights[2:]
     fallen = L["fallen"].data().T[-1]
     return dict(
         t=t, com=cs[:, :3], com_vel=cs[:, 3:], dcm=dcm,

@@ -1,4 +1,5 @@
-"""The paper's figures from a run log: top view, per-axis time series, Hdot."""
+"""The paper's figures from a run log: top view (and, over terrain, the side view),
+per-axis time series, Hdot."""
 from __future__ import annotations
 
 import matplotlib
@@ -22,9 +23,14 @@ def plot_run(log: dict, plan, path: str, title: str = "") -> None:
     t = log["t"]
     fig = plt.figure(figsize=(12, 11), constrained_layout=True)
     gs = fig.add_gridspec(4, 2, height_ratios=[1.3, 1, 1, 0.7])
-    top = fig.add_subplot(gs[0, :])
+    terrain = getattr(plan, "terrain", None)
+    uneven = terrain is not None and (not terrain.flat or plan.uneven)
+    top = fig.add_subplot(gs[0, 0] if uneven else gs[0, :])
     sole = log.get("sole_half_size", half)
     taken = footholds_from_log(log, plan)
+    if uneven:
+        _boxes_top(top, terrain)
+        _side_view(fig.add_subplot(gs[0, 1]), log, plan, taken, sole)
     _feet(top, taken, sole, facecolor="mistyrose", edgecolor="none", alpha=0.8, label="sole")
     _feet(top, taken, half, facecolor="0.8", edgecolor="0.4", alpha=0.6, label="contact surface")
     _feet(top, log["footsteps_planned"][:, :2], half, facecolor="none", edgecolor="tab:red",
@@ -68,6 +74,46 @@ def plot_run(log: dict, plan, path: str, title: str = "") -> None:
     ax.set_xlabel("t [s]"); ax.set_ylabel("MPC solve [ms]")
     fig.savefig(path, dpi=110)
     plt.close(fig)
+
+
+def _boxes_top(ax, terrain):
+    """The terrain boxes' tops in the top view, darker the higher."""
+    tops = [b.top for b in terrain.boxes]
+    span = max(max(tops) - terrain.floor, 1e-9)
+    for i, b in enumerate(terrain.boxes):
+        shade = 0.25 + 0.5 * (b.top - terrain.floor) / span
+        ax.add_patch(Rectangle(b.lo, b.hi[0] - b.lo[0], b.hi[1] - b.lo[1],
+                               facecolor=plt.cm.YlOrBr(shade), edgecolor="0.5", lw=0.5,
+                               alpha=0.5, zorder=0, label="terrain" if i == 0 else None))
+        # its outline over the feet drawn later: whether a foot overhangs its stone
+        ax.add_patch(Rectangle(b.lo, b.hi[0] - b.lo[0], b.hi[1] - b.lo[1], facecolor="none",
+                               edgecolor="saddlebrown", lw=0.8, zorder=3))
+
+
+def _side_view(ax, log, plan, taken, sole):
+    """x against z: the terrain under each foot line (the left feet's y and the right
+    feet's), the footholds at their heights, the CoM and the vertical DCM
+    (z + z_dot / omega)."""
+    terrain = plan.terrain
+    xs = np.concatenate([taken[:, 0], log["com"][:, 0]])
+    x0, x1 = float(xs.min()) - 0.3, float(xs.max()) + 0.3
+    for side, col in (("left", "tab:blue"), ("right", "tab:red")):
+        ys = [taken[i, 1] for i, sd in enumerate(plan.sides) if sd == side]
+        x, z = terrain.profile(x0, x1, float(np.median(ys)))
+        ax.fill_between(x, terrain.floor - 0.05, z, step=None, color=col, alpha=0.12, lw=0)
+        ax.plot(x, z, color=col, lw=0.8, alpha=0.7, label=f"terrain under the {side} feet")
+    for i, (p, sd) in enumerate(zip(taken, plan.sides)):
+        z = plan.heights[i]
+        ax.plot([p[0] - sole[0], p[0] + sole[0]], [z, z], color="tab:blue" if sd == "left"
+                else "tab:red", lw=3, solid_capstyle="butt",
+                label="footholds" if i == 0 else None)
+    ax.plot(log["com"][:, 0], log["com"][:, 2], "k", lw=1.5, label="CoM")
+    ax.plot(log["dcm"][:, 0], log["dcm"][:, 2], "tab:blue", lw=1.0, ls="--",
+            label="DCM (vertical: z + z_dot/omega)")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x [m]"); ax.set_ylabel("z [m]")
+    ax.legend(loc="upper left", fontsize=7)
+    ax.set_title("side view")
 
 
 def _push_zoom(ax, log, plan, push):
@@ -134,4 +180,136 @@ def plot_sweep(table: dict, directions, starts, path: str, title: str = "") -> N
         ax.set_xlabel("push start [s]"); ax.set_ylabel("max recovered push [N]")
         ax.legend(fontsize=6, ncol=2)
     fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def plot_diagnosis(log: dict, d: dict, path: str, window=None) -> None:
+    """The planned and realised signals of a humanoid run (``d``:
+    :func:`drake_dcm.evaluation.diagnosis.diagnose_log`): DCM and CoP, CMP, angular
+    momentum (with the bodies that carry it) and its rate, the footsteps and the swing
+    foot, the contact force and the tilt, the torque and joint-range margins; the
+    divergence events as vertical lines. ``window`` (t0, t1): the time span drawn
+    (default: from 0.3 s before the first divergence, or the push, to the run's end)."""
+    t = np.asarray(log["t"])
+    mt = np.asarray(log["mpc_t"])
+    k = np.clip(np.searchsorted(mt, t, side="right") - 1, 0, len(mt) - 1)
+    if window is None:
+        t0 = d["first"]["t"] if d["first"] is not None else (d["push_start"] or 0.0)
+        t0 = max(0.0, min(t0, d["push_start"] or t0) - 0.3)
+        window = (t0, min(float(t[-1]), t0 + 2.0))
+    sel = (t >= window[0]) & (t <= window[1])
+    ts = t[sel]
+    fig, axes = plt.subplots(4, 2, figsize=(14, 13), sharex=True, constrained_layout=True)
+    hmax = float(log.get("mpc_h_max", np.nan))
+    hdmax = float(log.get("mpc_hdot_max", np.nan))
+
+    def pl(ax, y, label, **kw):
+        ax.plot(ts, np.asarray(y)[sel], label=label, lw=kw.pop("lw", 1.0), **kw)
+    # row 0: DCM and CoP per axis (x solid, y dashed)
+    for j, ls in ((0, "-"), (1, "--")):
+        c = "xy"[j]
+        ax = axes[0, 0]
+        pl(ax, log["dcm"][:, j], f"DCM {c}", color="tab:blue", ls=ls)
+        pl(ax, np.asarray(log["mpc_desired_dcm"])[k, j], f"planned DCM {c}", color="tab:blue",
+           ls=ls, alpha=0.45, lw=2.5)
+        ax = axes[0, 1]
+        pl(ax, log["cop"][:, j], f"CoP {c}", color="tab:green", ls=ls)
+        pl(ax, np.asarray(log["mpc_desired_cop"])[k, j], f"planned CoP {c}", color="tab:green",
+           ls=ls, alpha=0.45, lw=2.5)
+        pl(ax, d["qp_cop"][:, j], f"QP CoP {c}", color="k", ls=ls, lw=0.7)
+        ax = axes[1, 0]
+        pl(ax, log["cmp"][:, j], f"CMP {c}", color="tab:orange", ls=ls)
+        pl(ax, np.asarray(log["mpc_desired_cmp"])[k, j], f"planned CMP {c}", color="tab:orange",
+           ls=ls, alpha=0.45, lw=2.5)
+        if "cmp_command" in log:
+            pl(ax, log["cmp_command"][:, j], f"commanded CMP {c}", color="k", ls=ls, lw=0.7)
+    axes[0, 0].set_ylabel("DCM [m]")
+    axes[0, 1].set_ylabel("CoP [m]")
+    axes[1, 0].set_ylabel("CMP [m]")
+    # row 1 right: angular momentum and its split
+    ax = axes[1, 1]
+    for j, ls in ((0, "-"), (1, "--")):
+        c = "xy"[j]
+        pl(ax, log["angular_momentum"][:, j], f"L {c}", color="tab:purple", ls=ls)
+        pl(ax, np.asarray(log["mpc_desired_h"])[k, j], f"planned H {c}", color="tab:purple",
+           ls=ls, alpha=0.45, lw=2.5)
+        pl(ax, d["split"]["upper body"][:, j], f"upper body {c}", color="tab:cyan", ls=ls, lw=0.8)
+        pl(ax, d["split"]["legs"][:, j], f"legs {c}", color="tab:brown", ls=ls, lw=0.8)
+    if np.isfinite(hmax):
+        ax.axhline(hmax, color="0.5", lw=0.6)
+        ax.axhline(-hmax, color="0.5", lw=0.6)
+    ax.set_ylabel("angular momentum [N.m.s]")
+    # row 2: Hdot, footsteps and swing
+    ax = axes[2, 0]
+    n = len(t)
+    w = max(1, int(round(0.02 / max(float(np.median(np.diff(t))), 1e-6))))
+    kern = np.ones(w) / w
+    for j, ls in ((0, "-"), (1, "--")):
+        c = "xy"[j]
+        pl(ax, np.asarray(log["mpc_desired_hdot"])[k, j], f"planned Hdot {c}", color="tab:red",
+           ls=ls, alpha=0.45, lw=2.5)
+        if "hdot3" in log:
+            pl(ax, np.convolve(log["hdot3"][:, j], kern, mode="same"), f"QP Hdot {c}",
+               color="k", ls=ls, lw=0.7)
+        contact = np.asarray(log["hdot_measured"])[:, j] - d["push_moment"][:, j]
+        pl(ax, np.convolve(contact, kern, mode="same")[:n], f"contact moment {c}",
+           color="tab:red", ls=ls)
+    if np.isfinite(hdmax):
+        ax.axhline(hdmax, color="0.5", lw=0.6)
+        ax.axhline(-hdmax, color="0.5", lw=0.6)
+    ax.set_ylabel("Hdot [N.m] (20 ms mean)")
+    ax = axes[2, 1]
+    steps = np.asarray(log["mpc_footsteps"])[k].reshape(n, -1, 3)
+    tgt = np.asarray(log["swing_foot_target"])
+    for f, (side, col) in enumerate((("left", "tab:blue"), ("right", "tab:red"))):
+        sole = np.asarray(log[f"{side}_sole"])
+        pl(ax, sole[:, 0], f"{side} sole x", color=col)
+        pl(ax, tgt[:, 6 * f], f"{side} target x", color=col, ls=":", lw=1.5)
+        pl(ax, sole[:, 1], f"{side} sole y", color=col, ls="--")
+    for j in range(steps.shape[1]):
+        pl(ax, steps[:, j, 0], "MPC footsteps x" if j == 0 else None, color="0.3", lw=0.6)
+        pl(ax, steps[:, j, 1], "MPC footsteps y" if j == 0 else None, color="0.3", lw=0.6,
+           ls="--")
+    ax.set_ylabel("feet [m]")
+    # row 3: forces and tilt; limits
+    ax = axes[3, 0]
+    mg = float(log.get("mass", 1.0)) * 9.81
+    if "normal_force" in log:
+        pl(ax, np.asarray(log["normal_force"]) / mg, "normal force / weight", color="k")
+    pl(ax, d["qp_fz"] / mg, "QP normal force / weight", color="0.5", lw=2, alpha=0.6)
+    if "torso_tilt" in log:
+        ax2 = ax.twinx()
+        ax2.plot(ts, np.degrees(log["torso_tilt"][sel]), color="tab:olive", label="torso tilt")
+        ax2.plot(ts, np.degrees(log["pelvis_tilt"][sel]), color="tab:olive", ls="--",
+                 label="base tilt")
+        ax2.set_ylabel("tilt [deg]")
+        ax2.legend(fontsize=7, loc="upper right")
+    ax.set_ylim(0.0, 2.0)
+    ax.set_ylabel("force share")
+    ax = axes[3, 1]
+    pl(ax, d["series"]["torque"]["value"], "largest |tau| / limit", color="tab:red")
+    pl(ax, -d["series"]["joint_limit"]["value"], "least joint range left [rad]",
+       color="tab:blue")
+    pl(ax, d["series"]["slip"]["value"] * 10, "stance drift x 10 [m]", color="tab:green")
+    ax.set_ylim(-0.05, 1.2)
+    ax.set_ylabel("margins")
+    for ax in axes.ravel():
+        for e in d["events"]:
+            if window[0] <= e["t"] <= window[1]:
+                ax.axvline(e["t"], color="r" if e is d["first"] else "0.6", lw=0.7, ls=":")
+        if d["push_start"] is not None:
+            ax.axvspan(d["push_start"], d["push_start"] + float(log.get("push_duration", 0.0)),
+                       color="m", alpha=0.1)
+        ax.legend(fontsize=6, ncol=3, loc="upper left")
+    for e in d["events"]:
+        if window[0] <= e["t"] <= window[1]:
+            axes[0, 0].annotate(e["channel"], (e["t"], 1.0), xycoords=("data", "axes fraction"),
+                                fontsize=6, rotation=90, va="top", color="r" if e is d["first"]
+                                else "0.4")
+    for ax in axes[-1]:
+        ax.set_xlabel("t [s]")
+    first = d["first"]
+    fig.suptitle(f"{d['scenario']} ({d['robot']}): planned against realised"
+                 + (f"; first divergence {first['channel']} at {first['t']:.3f} s" if first else ""))
+    fig.savefig(path, dpi=100)
     plt.close(fig)

@@ -35,6 +35,19 @@ stays in double support on its last two feet forever. "N-step capturable" means
 in N steps or fewer (Koolen), so I for N steps is the max over k <= N steps taken.
 Steps are either free (each lands at the most favourable reach limit relative to
 the foot it steps from) or fixed at planned positions.
+
+Uneven terrain: a free step may also be bounded by its footstep's region (it lands at
+the most favourable point of its reach that is in the region; the positions increase
+with the previous one, so step by step is optimal), and a foot on a surface smaller
+than the foot supports only up to the surface's edge (its far CoP edge is capped).
+
+Swing reach (the swing-reach rule of :mod:`drake_dcm.model.swing_reach`, the one the MPC
+and both robots' swing feet obey): the first touchdown lies in ``first_step_reach``,
+the interval along s the swing foot under way can still reach from its state at push
+start with the swing time left, and each later footstep within ``swing_reach`` of its
+foot's previous foothold (the reach of a whole swing from rest). A step lands at the
+most favourable point of its reach limits within that interval (the interval's nearest
+end where they do not meet: the foot cannot land elsewhere).
 """
 from __future__ import annotations
 
@@ -66,19 +79,31 @@ class CapturabilityParams:
     push_duration: float      # push length [s]
     hdot_max: float           # centroidal angular-momentum rate bound [N m]
     h_max: float = math.inf   # centroidal angular-momentum bound [N m s]
+    # the swing-reach rule: (lo, hi) along s of the first touchdown (None: unbounded), and
+    # how far a later swing moves its foot [m]
+    first_step_reach: tuple | None = None
+    swing_reach: float = math.inf
 
     def __post_init__(self):
         for f in fields(self):
+            if f.name == 'first_step_reach':
+                r = self.first_step_reach
+                if r is not None and not (len(r) == 2 and all(
+                        isinstance(x, numbers.Real) and math.isfinite(x) for x in r)
+                        and r[0] <= r[1]):
+                    raise ValueError(f'first_step_reach must be (lo, hi) with lo <= hi, got {r!r}')
+                continue
             v = getattr(self, f.name)
             if not isinstance(v, numbers.Real) or math.isnan(v):
                 raise ValueError(f'{f.name} must be a number, got {v!r}')
-            if f.name != 'h_max' and not math.isfinite(v):
+            if f.name not in ('h_max', 'swing_reach') and not math.isfinite(v):
                 raise ValueError(f'{f.name} must be finite, got {v!r}')
         for name in ('mass', 'dz', 'g', 'ssp', 'push_duration', 'min_width'):
             if not getattr(self, name) > 0:
                 raise ValueError(f'{name} must be > 0, got {getattr(self, name)!r}')
         for name in ('foot_half_x', 'foot_half_y', 'max_step_forward',
-                     'max_step_backward', 'dsp', 't_into_ssp', 'hdot_max', 'h_max'):
+                     'max_step_backward', 'dsp', 't_into_ssp', 'hdot_max', 'h_max',
+                     'swing_reach'):
             if not getattr(self, name) >= 0:
                 raise ValueError(f'{name} must be >= 0, got {getattr(self, name)!r}')
         if not self.max_width > self.min_width:
@@ -139,20 +164,38 @@ def _best_offset(p, direction, stepping_side):
     return p.max_width if direction == stepping_side else -p.min_width
 
 
-def cmp_max_profile(p: CapturabilityParams, direction: str, positions):
+def _within_reach(p, k, positions, x) -> float:
+    """Touchdown x of step k clipped to its swing reach (the module docstring):
+    ``positions`` the touchdowns before it along s, the stance foot at 0."""
+    if k == 0:
+        if p.first_step_reach is None:
+            return x
+        lo, hi = p.first_step_reach
+    else:
+        same = positions[k - 2] if k >= 2 else 0.0     # the foot's previous foothold
+        lo, hi = same - p.swing_reach, same + p.swing_reach
+    return min(max(x, lo), hi)
+
+
+def cmp_max_profile(p: CapturabilityParams, direction: str, positions, edges=None):
     """(breakpoints, values) of the far CoP edge cmp_max(t) - hip excluded - for
     the stance foot at s = 0 and touchdowns at s = positions[0], positions[1], ...
-    on the gait timeline of the module docstring."""
+    on the gait timeline of the module docstring. ``edges``: per foot (the stance foot,
+    then each touchdown) the far edge of its surface along s (inf: none), which caps
+    that foot's far CoP edge."""
     half = _half(p, direction)
     feet = [0.0] + [float(x) for x in positions]
-    bps, vals = [0.0], [half]
+    caps = [math.inf] * len(feet) if edges is None else \
+        [float(e) for e in edges] + [math.inf] * max(0, len(feet) - len(edges))
+    far = [min(f + half, c) for f, c in zip(feet, caps)]
+    bps, vals = [0.0], [far[0]]
     t = p.ssp - p.t_into_ssp
     for j in range(1, len(feet)):
         bps.append(t)
-        vals.append(max(feet[j - 1], feet[j]) + half)   # double support (forever after the last)
+        vals.append(max(far[j - 1], far[j]))            # double support (forever after the last)
         if j < len(feet) - 1:
             bps.append(t + p.dsp)
-            vals.append(feet[j] + half)                  # single support on the newest foot
+            vals.append(far[j])                          # single support on the newest foot
             t += p.dsp + p.ssp
     return bps, vals
 
@@ -164,7 +207,8 @@ def _n_converged(p, w, tol=1e-12):
 
 
 def max_push(p: CapturabilityParams, direction: str, n_steps, cmp: bool, xi0: float = 0.0,
-             swing_side: str = 'left', planned=None, exact: bool = False) -> float:
+             swing_side: str = 'left', planned=None, exact: bool = False, regions=None,
+             edges=None) -> float:
     """Largest recoverable push F_max [N] from (2), >= 0.
 
     direction in DIRECTIONS; n_steps: 0, a positive int or math.inf (series cut
@@ -174,6 +218,9 @@ def max_push(p: CapturabilityParams, direction: str, n_steps, cmp: bool, xi0: fl
     (n_steps is then capped at len(planned)). I = max over k <= n_steps steps
     (Koolen: the robot may stop stepping), or with ``exact`` the robot takes exactly
     n_steps steps, as a walking controller with a fixed step plan and timing must.
+    Uneven terrain: ``regions`` (free steps) per step the (lo, hi) along s its landing
+    is bounded to (None: only the reach); ``edges`` per foot (the stance foot, then each
+    step) the far edge of its surface along s (see :func:`cmp_max_profile`).
     """
     if direction not in DIRECTIONS:
         raise ValueError(f'direction must be one of {DIRECTIONS}, got {direction!r}')
@@ -189,9 +236,19 @@ def max_push(p: CapturabilityParams, direction: str, n_steps, cmp: bool, xi0: fl
         n = _n_converged(p, w) if n_steps == math.inf else int(n_steps)
         other = 'right' if swing_side == 'left' else 'left'
         sides = [swing_side if k % 2 == 0 else other for k in range(n)]
-        positions = list(np.cumsum([_best_offset(p, direction, s) for s in sides]))
+        if regions is None and p.first_step_reach is None and p.swing_reach == math.inf:
+            positions = list(np.cumsum([_best_offset(p, direction, s) for s in sides]))
+        else:
+            positions, prev = [], 0.0
+            for k, s in enumerate(sides):
+                x = _within_reach(p, k, positions, prev + _best_offset(p, direction, s))
+                if regions is not None and k < len(regions) and regions[k] is not None:
+                    lo, hi = regions[k]
+                    x = min(max(x, lo), hi)
+                positions.append(x)
+                prev = x
     counts = [n] if exact else range(n + 1)
-    integral = max(capture_integral(w, *cmp_max_profile(p, direction, positions[:k]))
+    integral = max(capture_integral(w, *cmp_max_profile(p, direction, positions[:k], edges))
                    for k in counts)
     if cmp:
         integral += hip_offset(p)

@@ -7,6 +7,12 @@ foot, 2 + j = footstep j. Everything the MPC needs about the plan is expressed
 in foothold indices so that a foothold can be a decision variable (eq. 11):
 the CoP reference at time t is a weighted sum of foothold positions and the
 support polygon is one foothold (SSP) or the hull of two (DSP).
+
+Footholds are 3-D: each has a height (the top of the terrain it stands on,
+:mod:`drake_dcm.model.terrain`), and may have a surface smaller than the foot (a
+stepping stone), in which case its support is the part of the contact patch on the
+surface, and a region (a rectangle) within which the MPC may move it. A plan without
+terrain has every foothold on the floor, no regions, and the whole patch as support.
 """
 from __future__ import annotations
 
@@ -17,6 +23,7 @@ import math
 import numpy as np
 
 from drake_dcm.config.scenario import Scenario
+from drake_dcm.model.terrain import Terrain, clip_patch, derived_region
 
 
 @dc.dataclass(frozen=True)
@@ -33,10 +40,37 @@ class FootstepPlan:
     """The footholds, their sides and the phase timeline of one walk."""
 
     def __init__(self, left, right, steps, initial_dsp, ssp, middle_dsp, final_dsp,
-                 foot_half):
+                 foot_half, heights=None, surfaces=None, regions=None, terrain=None,
+                 sole_half=None, support_margin: float = 0.0):
+        """``heights`` (2 + n): each foothold's z (default: all 0); ``surfaces``: each
+        foothold's :class:`~drake_dcm.model.terrain.Surface` (None: the floor, the whole
+        patch supports); ``regions``: each foothold's (lo, hi) region of its centre, or
+        None; ``terrain``: what the footholds stand on (the swing foot clears it);
+        ``sole_half``: the whole sole's half-size (default ``foot_half``);
+        ``support_margin``: a foot's support on a bounded surface stays this far inside
+        its edges."""
         self.sides = ["left", "right"] + [s for s, _ in steps]
-        self.nominal = np.array([left, right] + [p for _, p in steps], dtype=float)
+        self.nominal = np.array([left, right] + [p[:2] for _, p in steps], dtype=float)
         self.foot_half = np.asarray(foot_half, dtype=float)
+        self.sole_half = self.foot_half if sole_half is None else np.asarray(sole_half, float)
+        nf = len(self.sides)
+        self.heights = np.zeros(nf) if heights is None else np.asarray(heights, dtype=float)
+        self.surfaces = tuple(surfaces) if surfaces is not None else (None,) * nf
+        self.regions = np.empty((nf, 2, 2))
+        self.regions[:, 0], self.regions[:, 1] = -np.inf, np.inf
+        for i, r in enumerate(regions if regions is not None else ()):
+            if r is not None:
+                self.regions[i] = np.asarray(r, dtype=float).reshape(2, 2)
+        self.terrain = terrain if terrain is not None else Terrain()
+        self.support_margin = float(support_margin)
+        # whether any foothold's support is less than its patch (the polygons clip it)
+        self.clipped = any(sf is not None and sf.bounded for sf in self.surfaces)
+        self.has_regions = bool(np.isfinite(self.regions).any())
+        # whether a foothold, as planned, has less support than its whole patch (a stone)
+        self.partial = self.clipped and any(
+            np.any(hi - lo < 2.0 * self.foot_half - 1e-9)
+            for lo, hi in (self.patch(i, self.nominal[i]) for i in range(nf)))
+        self.uneven = bool(np.ptp(self.heights) > 0.0)
         self.ssp, self.middle_dsp = ssp, middle_dsp
         self.n_steps = len(steps)
         latest = {"left": 0, "right": 1}
@@ -73,11 +107,15 @@ class FootstepPlan:
     @classmethod
     def from_scenario(cls, s: Scenario) -> "FootstepPlan":
         g = s.gait
-        sole = (s.robot.foot_length, s.robot.foot_width)
-        # The support is the contact surface: the sole, or less of it on a rock.
-        half = tuple(0.5 * (min(c, f) if c > 0 else f) for c, f in zip(g.contact_size, sole))
+        half = contact_half(s)
+        geo = foothold_geometry(s)
+        kw = {}
+        if not geo["terrain"].flat or np.any(geo["heights"]) or geo["has_regions"]:
+            kw = dict(heights=geo["heights"], surfaces=geo["surfaces"], regions=geo["regions"],
+                      terrain=geo["terrain"], support_margin=s.terrain.support_margin)
         return cls(g.left_foot, g.right_foot, [(f.side, f.position) for f in g.footsteps],
-                   g.initial_dsp, g.ssp, g.middle_dsp, g.final_dsp, half)
+                   g.initial_dsp, g.ssp, g.middle_dsp, g.final_dsp, half,
+                   sole_half=(0.5 * s.robot.foot_length, 0.5 * s.robot.foot_width), **kw)
 
     # ------------------------------------------------------------ queries
     def phase_index(self, t: float) -> int:
@@ -110,18 +148,47 @@ class FootstepPlan:
     def support(self, t: float) -> tuple[int, ...]:
         return self.phase(t).support
 
+    def patch(self, i: int, centre) -> tuple[np.ndarray, np.ndarray]:
+        """(lo, hi) of foothold ``i``'s support with its centre at ``centre``: the contact
+        patch, clipped to the foothold's surface (``support_margin`` inside its edges)."""
+        return clip_patch(centre, self.foot_half, self.surfaces[i], self.support_margin)
+
     def support_polygon(self, t: float, footholds=None) -> np.ndarray:
         """Vertices (counter-clockwise) of the support polygon at t: one axis-aligned
-        foot rectangle in SSP, the convex hull of both in DSP."""
+        foot rectangle in SSP, the convex hull of both in DSP (each foot's patch clipped
+        to its surface)."""
         pos = self.nominal if footholds is None else footholds
-        corners = np.concatenate([foot_corners(pos[i], self.foot_half) for i in self.support(t)])
+        if not self.clipped:
+            corners = np.concatenate([foot_corners(pos[i], self.foot_half)
+                                      for i in self.support(t)])
+        else:
+            corners = np.concatenate([box_corners(*self.patch(i, pos[i]))
+                                      for i in self.support(t)])
         return convex_hull(corners)
 
     def support_box(self, t: float, footholds=None) -> tuple[np.ndarray, np.ndarray]:
         """Per-axis bounds [lo, hi] of the support polygon (what the per-axis MPC uses)."""
         pos = self.nominal if footholds is None else footholds
+        if self.clipped:
+            pr = [self.patch(i, pos[i]) for i in self.support(t)]
+            return (np.min([lo for lo, _ in pr], axis=0), np.max([hi for _, hi in pr], axis=0))
         sup = np.array([pos[i] for i in self.support(t)])
         return sup.min(axis=0) - self.foot_half, sup.max(axis=0) + self.foot_half
+
+    def support_height(self, t: float) -> float:
+        """The height of the CoP reference at t: its footholds' heights, weighted as the
+        reference weighs their positions."""
+        return float(sum(wt * self.heights[i] for i, wt in self.cop_reference_weights(t).items()))
+
+    def support_height_knots(self) -> tuple[np.ndarray, np.ndarray]:
+        """(times, heights): :meth:`support_height` is linear in time within each phase,
+        so these knots (each phase's start and end) give it exactly by interpolation."""
+        ts, zs = [], []
+        for p in self.phases:
+            for tt, ref in ((p.t0, p.ref_from), (p.t1, p.ref_to)):
+                ts.append(tt)
+                zs.append(sum(wt * self.heights[i] for i, wt in ref))
+        return np.array(ts), np.array(zs)
 
     def feet_on_ground(self, t: float) -> tuple[int | None, int | None]:
         """(left foothold, right foothold) on the ground at t, None while in the air."""
@@ -138,6 +205,56 @@ class FootstepPlan:
 
 def _other(side: str) -> str:
     return "right" if side == "left" else "left"
+
+
+def contact_half(s: Scenario) -> tuple[float, float]:
+    """Half-size of the contact patch under each foot: the sole, or less of it on a rock
+    (``gait.contact_size``)."""
+    sole = (s.robot.foot_length, s.robot.foot_width)
+    return tuple(0.5 * (min(c, f) if c > 0 else f) for c, f in zip(s.gait.contact_size, sole))
+
+
+def foothold_geometry(s: Scenario) -> dict:
+    """Each foothold's height, surface and region from the scenario's terrain:
+    ``heights`` (2 + n), ``surfaces`` (Surface per foothold), ``regions`` ((lo, hi) or
+    None per foothold), ``given_z`` (per footstep: the z the scenario gives, or None),
+    ``derived`` (per footstep: whether its region comes from its box), ``terrain``,
+    ``has_regions``. The initial feet stand on the terrain under them and have no
+    region; a footstep's region is its own (``region``) or, with ``terrain.regions``, its
+    box's (:func:`~drake_dcm.model.terrain.derived_region`)."""
+    terrain = Terrain.from_scenario(s)
+    g = s.gait
+    half = contact_half(s)
+    heights, surfaces, regions, given, derived = [], [], [], [], []
+    for p in (g.left_foot, g.right_foot):
+        sf = terrain.surface_at(float(p[0]), float(p[1]))
+        heights.append(sf.z)
+        surfaces.append(sf)
+        regions.append(None)
+    for f in g.footsteps:
+        x, y = float(f.position[0]), float(f.position[1])
+        sf = terrain.surface_at(x, y)
+        surfaces.append(sf)
+        given.append(float(f.position[2]) if len(f.position) > 2 else None)
+        heights.append(sf.z)
+        if len(f.region) == 4:
+            r = f.region
+            regions.append(((r[0], r[2]), (r[1], r[3])))
+            derived.append(False)
+        elif s.terrain.regions and sf.bounded:
+            regions.append(derived_region(sf, half, s.terrain.region_margin))
+            derived.append(True)
+        else:
+            regions.append(None)
+            derived.append(False)
+    return dict(heights=np.array(heights), surfaces=surfaces, regions=regions, given_z=given,
+                derived=derived, terrain=terrain,
+                has_regions=any(r is not None for r in regions))
+
+
+def box_corners(lo, hi) -> np.ndarray:
+    """The 4 corners of the axis-aligned rectangle [lo, hi]."""
+    return np.array([[lo[0], lo[1]], [hi[0], lo[1]], [hi[0], hi[1]], [lo[0], hi[1]]])
 
 
 def foot_corners(centre, half) -> np.ndarray:

@@ -11,6 +11,14 @@ reference and the support bounds are affine in them:
     cop_ref_k = r0_k + Rw_k . p        (eq. 11, with DSP ramps as fractional weights)
     xi_ref_k  = xr0_k + Xw_k . p       (backward DCM recursion from cop_ref_N)
     lo_k <= cop_k - p_{s(k)} <= hi_k   (support polygon, per axis; eq. 14)
+
+On uneven terrain (a plan with footholds on surfaces smaller than the foot, or with
+footstep regions) two more bounds apply: the CoP stays on the surface of a slot's
+foothold, cop_lo_k <= cop_k <= cop_hi_k (with the relative bound above this is the
+part of the foot on the surface), and each slot stays in its footstep's region,
+region_lo_i <= p_i <= region_hi_i, on top of the reach limits. A foothold on a surface
+smaller than the foot on both axes (a stone) has the centre of the stone's support as its
+CoP reference, a constant: the foot covers the stone wherever it is placed on it.
 """
 from __future__ import annotations
 
@@ -23,6 +31,7 @@ import numpy as np
 from drake_dcm.model.dynamics import discretize
 from drake_dcm.model.gait import FootstepPlan
 from drake_dcm.model.height import HeightPlan
+from drake_dcm.model.terrain import support_rectangle
 from drake_dcm.config.scenario import Scenario
 
 FREE = -1
@@ -75,6 +84,12 @@ class TickData:
     hull_w: np.ndarray | None = None    # (K, m, 2) slot coefficients
     hull_lo: np.ndarray | None = None   # (K,)
     hull_hi: np.ndarray | None = None
+    # Uneven terrain (None without): absolute CoP bounds of samples 1..N where the bounding
+    # foot is a slot on a bounded surface (+-inf elsewhere), and the slots' regions.
+    cop_lo: np.ndarray | None = None    # (N, 2)
+    cop_hi: np.ndarray | None = None
+    region_lo: np.ndarray | None = None     # (m, 2)
+    region_hi: np.ndarray | None = None
     # (2, m) per axis: whether the slot is a decision variable (used, and not fixed), and
     # its fixed value (0 where unused, NaN where free)
     slot_free: np.ndarray = dc.field(init=False, repr=False)
@@ -147,6 +162,45 @@ def hull_rows(sup, est, footholds, slot_of, half, m, groups=None):
             else:
                 c += 0.5 * (nx * F[f][0] + ny * F[f][1])
         sw = abs(nx) * hx + abs(ny) * hy
+        lo[a:b] = c - sw
+        hi[a:b] = c + sw
+    return n, w, lo, hi
+
+
+def hull_rows_clipped(sup, est, footholds, slot_of, plan, m, groups=None):
+    """:func:`hull_rows` for feet whose support is clipped to their surfaces (stones,
+    treads; ``plan.patch``). A foot on a bounded surface contributes its patch at its
+    current estimate, as a constant (on a stone smaller than the foot the patch is the
+    stone whatever the foot's position); a foot on the floor its centred patch, linear
+    in its slot. The band's width is that of the smaller patch per axis, so the edges
+    bound the hull of the two patches shrunk to a common size."""
+    N = len(sup)
+    n = np.zeros((N, 2))
+    w = np.zeros((N, m, 2))
+    lo = np.full(N, -np.inf)
+    hi = np.full(N, np.inf)
+    groups = dsp_groups(sup) if groups is None else groups
+    half = np.asarray(plan.foot_half, dtype=float)
+    for a, b, f0, f1 in groups:
+        d = est[f1] - est[f0]
+        norm = math.hypot(d[0], d[1])
+        if not norm > 1e-6:
+            continue
+        nv = np.array([-d[1], d[0]]) / norm
+        n[a:b] = nv
+        c, hmin = 0.0, half.copy()
+        for f in (f0, f1):
+            sf = slot_of[f]
+            sfc = plan.surfaces[f]
+            if sfc is not None and sfc.bounded:
+                plo, phi = plan.patch(f, est[f] if sf >= 0 else footholds[f])
+                c += 0.5 * float(nv @ (0.5 * (plo + phi)))
+                hmin = np.minimum(hmin, 0.5 * (phi - plo))
+            elif sf >= 0:
+                w[a:b, sf] = 0.5 * nv
+            else:
+                c += 0.5 * float(nv @ footholds[f])
+        sw = abs(nv[0]) * hmin[0] + abs(nv[1]) * hmin[1]
         lo[a:b] = c - sw
         hi[a:b] = c + sw
     return n, w, lo, hi
@@ -229,6 +283,26 @@ class ProblemBuilder:
         self._pm_half = np.stack((-half, half))          # (2, 1, 2): lower, upper edge
         self._pm_one = np.array([1.0, -1.0])[:, None, None]
         self._ax2 = np.arange(2)[None, :]
+        # Uneven terrain: the surfaces of the footholds (+-inf: the floor) and the regions.
+        self.clipped = plan.clipped
+        self.terrain_rows = self.steps_on and (plan.clipped or plan.has_regions)
+        self._terrain = plan.clipped or plan.has_regions
+        if self._terrain:
+            inf, mg = np.inf, plan.support_margin
+            rects = [support_rectangle(sf, mg) if sf is not None and sf.bounded
+                     else ((-inf, -inf), (inf, inf)) for sf in plan.surfaces]
+            self._surf_lo = np.array([r[0] for r in rects], dtype=float)
+            self._surf_hi = np.array([r[1] for r in rects], dtype=float)
+        # A foothold on a surface smaller than its contact patch on both axes (a stone):
+        # the CoP reference is the centre of the surface's support rectangle, wherever
+        # the foot is on it (the foot covers what supports it), not the foot's centre.
+        self._ref_const = self._ref_centre = None
+        if plan.partial:
+            lo_s, hi_s = self._surf_lo, self._surf_hi
+            small = np.all(hi_s - lo_s < 2.0 * plan.foot_half - 1e-9, axis=1)
+            if small.any():
+                self._ref_const = small
+                self._ref_centre = np.where(small[:, None], 0.5 * (lo_s + hi_s), 0.0)
         r = self.s.robot
         self._hd_max = (r.hdot_max / self.mg) if self.cmp_on else 0.0
         self._h_max = (r.h_max / self.mg) if self.cmp_on else 0.0
@@ -296,7 +370,12 @@ class ProblemBuilder:
         reach_prev_slot[iu] = slot_of[prev]
         reach_lo[iu] = self._step_reach_lo[j]
         reach_hi[iu] = self._step_reach_hi[j]
+        region_lo = np.full((m, 2), -np.inf)
+        region_hi = np.full((m, 2), np.inf)
+        region_lo[used] = plan.regions[2 + steps[used], 0]
+        region_hi[used] = plan.regions[2 + steps[used], 1]
         hit = dict(used=used, slot_step=slot_step, slot_of=slot_of, slot_nominal=slot_nominal,
+                   region_lo=region_lo, region_hi=region_hi,
                    fixed_idx=np.nonzero(~is_slot)[0],
                    slot_idx=np.nonzero(is_slot)[0], slot_cols=slot_of[is_slot],
                    reach_prev_slot=reach_prev_slot, reach_lo=reach_lo, reach_hi=reach_hi,
@@ -334,7 +413,14 @@ class ProblemBuilder:
         wf = W[:, T["fixed_idx"]]
         touched = np.any(wf != 0.0, axis=0)
         Rw = np.zeros((N + 1, m))
-        Rw[:, T["slot_cols"]] = W[:, T["slot_idx"]]
+        r_const = None
+        if self._ref_const is None:
+            Rw[:, T["slot_cols"]] = W[:, T["slot_idx"]]
+        else:       # slots on stones: their reference is a constant (the stone's centre)
+            si, sc = T["slot_idx"], T["slot_cols"]
+            c = self._ref_const[si]
+            Rw[:, sc[~c]] = W[:, si[~c]]
+            r_const = W[:, si[c]] @ self._ref_centre[si[c]]
         factors = None if self._dcm_matrix is not None else \
             self._dcm_factors(Ad, Bd, self.Tk)
         Xw = self._dcm_matrix @ Rw if self._dcm_matrix is not None else \
@@ -355,7 +441,7 @@ class ProblemBuilder:
                        z1=float(h.z(t + dt)), zd1=float(h.zd(t + dt)), w1=w1)
         hit = dict(times=times, Ad=Ad, Bd=Bd, dcm_factors=factors, T=T, Wf=wf[:, touched],
                    height=at_tick,
-                   fixed_cols=T["fixed_idx"][touched], Rw=Rw, Xw=Xw,
+                   fixed_cols=T["fixed_idx"][touched], Rw=Rw, Xw=Xw, r_const=r_const,
                    sup=sup, groups=dsp_groups(sup[:self.K]), touchdown_k=touchdown_k)
         if len(self._time_memo) < self._time_memo_cap:
             self._time_memo[key] = hit
@@ -378,8 +464,9 @@ class ProblemBuilder:
         the latest solution's positions, used to order the feet in DSP bounds; ``tp``
         this tick's :meth:`time_part`, where the caller has it already.
 
-        Vectorised over the samples; equal (to round-off) to the per-sample
-        :func:`drake_dcm.mpc.reference.build_reference`."""
+        Vectorised over the samples; on flat ground equal (to round-off) to the
+        per-sample :func:`drake_dcm.mpc.reference.build_reference` (which has no terrain
+        bounds)."""
         m = self.m
         footholds = np.asarray(footholds, dtype=float)
         tp = tp or self.time_part(t)
@@ -389,7 +476,12 @@ class ProblemBuilder:
         slot_fixed[used] = np.nan if self.steps_on else footholds[T["fixed_steps"]]
         est = footholds if estimate is None else np.asarray(estimate, dtype=float)
         # CoP and DCM references: r0, xr0 from the fixed footholds, Rw, Xw (slots) per time.
-        r0 = tp["Wf"] @ footholds[tp["fixed_cols"]]
+        if self._ref_const is None:
+            r0 = tp["Wf"] @ footholds[tp["fixed_cols"]]
+        else:
+            fc = tp["fixed_cols"]
+            ref = np.where(self._ref_const[fc, None], self._ref_centre[fc], footholds[fc])
+            r0 = tp["Wf"] @ ref + tp["r_const"]
         if self._dcm_matrix is not None:
             xr0 = self._dcm_matrix @ r0
         else:
@@ -405,8 +497,16 @@ class ProblemBuilder:
         sl = slot_of[f]
         bound = np.where(sl >= 0, self._pm_half, footholds[f, self._ax2] + self._pm_half)
         (lo, hi), (lo_slot, hi_slot) = bound, sl
-        hull = hull_rows(sup[:self.K], est, footholds, slot_of, self.plan.foot_half, m,
-                         tp["groups"])
+        terrain = {}
+        if self._terrain:
+            terrain = self._terrain_bounds(f, sl, footholds, T)
+            lo, hi = terrain.pop("lo"), terrain.pop("hi")
+        if self.clipped:
+            hull = hull_rows_clipped(sup[:self.K], est, footholds, slot_of, self.plan, m,
+                                     tp["groups"])
+        else:
+            hull = hull_rows(sup[:self.K], est, footholds, slot_of, self.plan.foot_half, m,
+                             tp["groups"])
         reach_prev = np.zeros((m, 2))
         iu = T["iu"]
         if iu.size:
@@ -420,7 +520,28 @@ class ProblemBuilder:
             reach_lo=T["reach_lo"], reach_hi=T["reach_hi"], touchdown_k=tp["touchdown_k"],
             com_distance=self.sl.com_distance, hd_max=self._hd_max, h_max=self._h_max,
             hard_terminal=self._hard,
-            hull_n=hull[0], hull_w=hull[1], hull_lo=hull[2], hull_hi=hull[3])
+            hull_n=hull[0], hull_w=hull[1], hull_lo=hull[2], hull_hi=hull[3], **terrain)
+
+    def _terrain_bounds(self, f, sl, footholds, T) -> dict:
+        """The support bounds on uneven terrain: ``f`` (2, N, 2) the foot bounding each
+        sample [lower, upper] per axis, ``sl`` its slot (-1: fixed). A fixed foot bounds
+        with its patch clipped to its surface; a slot foot with the patch relative to
+        the slot (as on flat ground) and its surface as an absolute CoP bound."""
+        h = self.plan.foot_half
+        plo = np.maximum(footholds - h, self._surf_lo)
+        phi = np.minimum(footholds + h, self._surf_hi)
+        miss = plo > phi
+        if miss.any():      # (a landing off its surface: the patch on its nearest edge)
+            edge = np.clip(footholds, self._surf_lo, self._surf_hi)
+            plo[miss], phi[miss] = edge[miss], edge[miss]
+        ax = self._ax2
+        fixed = sl < 0
+        lo = np.where(fixed[0], plo[f[0], ax], -h)
+        hi = np.where(fixed[1], phi[f[1], ax], h)
+        cop_lo = np.where(fixed[0], -np.inf, self._surf_lo[f[0], ax])
+        cop_hi = np.where(fixed[1], np.inf, self._surf_hi[f[1], ax])
+        return dict(lo=lo, hi=hi, cop_lo=cop_lo, cop_hi=cop_hi,
+                    region_lo=T["region_lo"], region_hi=T["region_hi"])
 
 
 def _replace(d: TickData, **changes) -> TickData:
@@ -451,6 +572,11 @@ def fold_fixed_slots(d: TickData) -> TickData:
         bound += np.where(has, P[np.maximum(slot, 0), np.arange(2)[None, :]], 0.0)
     shift = np.einsum("kia,ia->k", d.hull_w, P)
     none = np.full_like(d.lo_slot, FREE)
+    terrain = {}
+    if d.cop_lo is not None:
+        # the surfaces' absolute bounds become the support bounds where they are tighter
+        lo, hi = np.maximum(lo, d.cop_lo), np.minimum(hi, d.cop_hi)
+        terrain = dict(cop_lo=None, cop_hi=None, region_lo=None, region_hi=None)
     return _replace(
         d, slot_step=np.zeros(0, dtype=int), slot_fixed=np.zeros((0, 2)), slot_nominal=np.zeros((0, 2)),
         r0=d.r0 + d.Rw @ P, Rw=np.zeros((d.Rw.shape[0], 0)), xr0=d.xr0 + d.Xw @ P,
@@ -458,4 +584,77 @@ def fold_fixed_slots(d: TickData) -> TickData:
         reach_prev_slot=np.zeros(0, dtype=int), reach_prev=np.zeros((0, 2)),
         reach_lo=np.zeros((0, 2)), reach_hi=np.zeros((0, 2)), touchdown_k=np.zeros(0, dtype=int),
         hull_w=np.zeros((d.hull_w.shape[0], 0, 2)), hull_lo=d.hull_lo + shift,
-        hull_hi=d.hull_hi + shift)
+        hull_hi=d.hull_hi + shift, **terrain)
+
+
+class SwingReach:
+    """The swing-reach rule's bound on the first footstep slot (:mod:`drake_dcm.model.swing_reach`).
+
+    While footstep j swings, the MPC keeps its own model of the swing foot: at rest on
+    the foot's last foothold at lift-off, then along the path to the footstep it
+    commanded at each tick (the path the swing trajectories follow). The slot of j is
+    bounded by the reach of that state with the swing time left, on top of the reach
+    limits relative to the stance foot; before lift-off (double support) by the reach of
+    a whole swing from rest. The bound is on slot 0 only: that is the step whose foot
+    stands on or left a landed foothold (a later step swings from a slot).
+
+    Holds only functions of the plan; the swing state is the MPC's (:class:`MpcState`)."""
+
+    def __init__(self, plan: FootstepPlan, limits):
+        from drake_dcm.model.swing_reach import previous_same_side, rest_reach
+        self.plan, self.limits = plan, limits
+        self.prev_same = previous_same_side(plan)
+        self.rest = rest_reach(plan.ssp, limits)
+
+    def state_at(self, swing, t: float, footholds: np.ndarray):
+        """The swing foot's state at ``t`` (None outside single support): ``swing`` (the
+        state of the last tick, or None) advanced to t along the path to the footstep
+        commanded then (``footholds``, before this tick's solve)."""
+        from drake_dcm.model.swing_reach import SwingState
+        plan = self.plan
+        ph = plan.phase(t)
+        if len(ph.support) != 1 or ph.step < 0:
+            return None
+        j = ph.step
+        if swing is None or swing.step != j:
+            swing = SwingState.at_rest(j, plan.liftoff[j], footholds[self.prev_same[j]])
+        if t > swing.t:
+            swing = swing.advance(footholds[2 + j], plan.touchdown[j], t)
+        return swing
+
+    def box(self, swing, t: float, footholds: np.ndarray, step: int):
+        """(lo, hi) (2,) of footstep ``step``'s reach: from ``swing`` with the swing time
+        left while it swings, from rest over a whole swing before; None for a step
+        whose foot does not stand on a landed foothold yet."""
+        from drake_dcm.model.swing_reach import reach_interval
+        if swing is not None and swing.step == step:
+            return reach_interval(swing.x, swing.v, swing.a, self.plan.touchdown[step] - t,
+                                  self.limits)
+        if t < self.plan.liftoff[step] + 1e-9:
+            x0 = footholds[self.prev_same[step]]
+            return x0 - self.rest, x0 + self.rest
+        return None
+
+    def bound(self, d: TickData, swing, footholds: np.ndarray):
+        """(d with slot 0's bound intersected with its reach box, the box actually
+        applied (lo, hi) in world coordinates or None). Where the reach box and the
+        reach limits relative to the stance foot do not meet (a stance foot pinned far
+        from its plan), the reach box's point nearest to the limits is the bound: the
+        foot cannot land elsewhere."""
+        if d.m == 0 or d.slot_step[0] < 0 or not d.slot_free[:, 0].all() or \
+                d.reach_prev_slot[0] >= 0:
+            return d, None
+        box = self.box(swing, d.t, footholds, int(d.slot_step[0]))
+        if box is None:
+            return d, None
+        prev = d.reach_prev[0]
+        l1, h1 = d.reach_lo[0] + prev, d.reach_hi[0] + prev
+        l2, h2 = box
+        lo, hi = np.maximum(l1, l2), np.minimum(h1, h2)
+        apart = lo > hi
+        if apart.any():
+            point = np.where(h1 < l2, l2, h2)
+            lo, hi = np.where(apart, point, lo), np.where(apart, point, hi)
+        reach_lo, reach_hi = d.reach_lo.copy(), d.reach_hi.copy()
+        reach_lo[0], reach_hi[0] = lo - prev, hi - prev
+        return _replace(d, reach_lo=reach_lo, reach_hi=reach_hi), (lo, hi)

@@ -35,8 +35,11 @@ class Layout:
     instead of 5N per axis, and the H dynamics, terminal hd/H and budget rows go too
     (a smaller KKT system)."""
 
-    def __init__(self, N: int, m: int, K: int | None = None, cmp: bool = True):
+    def __init__(self, N: int, m: int, K: int | None = None, cmp: bool = True,
+                 terrain: bool = False):
         self.N, self.m, self.cmp = N, m, bool(cmp)
+        # uneven terrain: rows bounding the CoP on a slot's surface and the slots' regions
+        self.terrain = bool(terrain)
         self.K = N if K is None else int(min(max(K, 1), N))
         self.comps = np.array((XI, X, HD, COP, H) if cmp else (XI, X, COP))
         self.dyn = (XI, X, H) if cmp else (XI, X)   # components with a dynamics row
@@ -204,6 +207,10 @@ class FixedRows:
         for ax in range(2):
             add(hull, lay.S(ax, k1[:K], COP), name="hull_n", ax=ax)
             add(hull[:, None], lay.P(ax, np.arange(m))[None, :], name="hull_w", ax=ax)
+        # Uneven terrain, per axis: cop_k on its slot's surface (N), p_i in its region (m).
+        for ax in range(2) if lay.terrain else ():
+            add(block("cop_abs", N, ax), lay.S(ax, k1, COP), 1.0)
+            add(block("region", m, ax), lay.P(ax, np.arange(m)), 1.0)
         self.n_rows = r
         rows, cols = np.concatenate(rows), np.concatenate(cols)
         self.nnz = rows.size
@@ -226,7 +233,8 @@ class FixedRows:
         empty = np.zeros((2, 0), dtype=int)
         self.stack = {name: np.stack([self.blocks[(ax, name)] for ax in range(2)])
                       if (0, name) in self.blocks else empty
-                      for name in ("dyn", "lo", "hi", "term0", "term", "slot", "reach15", "hd", "h")}
+                      for name in ("dyn", "lo", "hi", "term0", "term", "slot", "reach15", "hd", "h",
+                                   "cop_abs", "region")}
         self._dyn0 = self.stack["dyn"][:, :nd]          # the rows of the first interval
 
     def matrix(self, Ax: np.ndarray) -> sp.csc_matrix:
@@ -326,4 +334,14 @@ class FixedRows:
         v[pos["hull_w"]] = -d.hull_w.transpose(2, 0, 1).reshape(2, -1)
         hb = self.blocks["hull"]
         lo[hb], hi[hb] = d.hull_lo, d.hull_hi
+        if self.lay.terrain:
+            if d.cop_lo is not None:
+                lo[S["cop_abs"]], hi[S["cop_abs"]] = d.cop_lo.T, d.cop_hi.T
+            else:
+                lo[S["cop_abs"]], hi[S["cop_abs"]] = -INF, INF
+            if d.region_lo is not None and self.lay.m:
+                lo[S["region"]] = np.where(free, d.region_lo.T, -INF)
+                hi[S["region"]] = np.where(free, d.region_hi.T, INF)
+            else:
+                lo[S["region"]], hi[S["region"]] = -INF, INF
         return v.copy(), lo.copy(), hi.copy(), self._nMp0T

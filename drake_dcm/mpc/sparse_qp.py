@@ -89,16 +89,19 @@ class SparseDcmMpc:
     """
 
     def __init__(self, Tk: np.ndarray, m: int, mg: float, weights: Weights, solver: Solver,
-                 hull_samples: int | None = None, free_slots: bool = True, cmp: bool = True):
+                 hull_samples: int | None = None, free_slots: bool = True, cmp: bool = True,
+                 terrain: bool = False):
         """``Tk`` (N,): the intervals; ``m``: footstep slots; ``mg``: the weight that
         scales hd and H; ``weights``, ``solver``: ``mpc.weights`` and ``mpc.solver``;
         ``hull_samples``: leading samples with DSP hull rows (default all).
         ``free_slots=False`` (step adjustment off): the slots are folded into the
         constants and the QP has no slot columns. ``cmp=False`` (CMP modulation off):
-        no hd and H states."""
+        no hd and H states. ``terrain``: the rows of uneven terrain (the CoP on a slot's
+        surface, the slots' regions)."""
         Tk = np.asarray(Tk, dtype=float)
         self.free_slots = free_slots
-        self.lay = Layout(Tk.size, m if free_slots else 0, hull_samples, cmp=cmp)
+        self.lay = Layout(Tk.size, m if free_slots else 0, hull_samples, cmp=cmp,
+                          terrain=terrain and free_slots)
         self.rows = FixedRows(self.lay)
         self.cost = FixedCost(self.lay, Tk, weights, mg)
         self.qp = TickQpSolver(self.lay, self.rows, self.cost, Tk, solver)
@@ -108,8 +111,8 @@ class SparseDcmMpc:
     def for_problem(cls, builder, weights: Weights, solver: Solver, **kw) -> "SparseDcmMpc":
         """The MPC of a :class:`~drake_dcm.mpc.problem.ProblemBuilder`'s problem (its
         intervals, slots, hull samples and mode; ``kw`` overrides)."""
-        kw = dict(dict(hull_samples=builder.K, free_slots=builder.steps_on, cmp=builder.cmp_on),
-                  **kw)
+        kw = dict(dict(hull_samples=builder.K, free_slots=builder.steps_on, cmp=builder.cmp_on,
+                       terrain=builder.terrain_rows), **kw)
         mpc = cls(builder.Tk, builder.m, builder.mg, weights, solver, **kw)
         if not builder.height.constant:
             # a discretisation per tick: their dynamics rows are computed now, not per tick

@@ -21,7 +21,8 @@ from drake_dcm.model.dynamics import COP, H, HD, XI, X, hdot_xy
 from drake_dcm.model.gait import FootstepPlan
 from drake_dcm.model.height import HeightPlan
 from drake_dcm.mpc.sparse_qp import MpcSolution, SparseDcmMpc
-from drake_dcm.mpc.problem import ProblemBuilder
+from drake_dcm.mpc.problem import ProblemBuilder, SwingReach
+from drake_dcm.model.swing_reach import SwingLimits, SwingState
 from drake_dcm.mpc.warm_start import SolverState
 from drake_dcm.config.scenario import Scenario
 
@@ -97,6 +98,9 @@ class MpcState:
     landings: tuple[Landing, ...] = ()  # pinned footsteps, in landing order
     cop_clamps: int = 0                 # ticks whose CoP memory was clamped after a pin
     overruns: int = 0                   # solves longer than mpc.solver.time_limit
+    # the MPC's model of the swing foot under way (the swing-reach rule; None in double
+    # support, or without step adjustment)
+    swing: SwingState | None = None
 
     def __deepcopy__(self, memo):
         return self
@@ -126,6 +130,10 @@ class MpcTick:
         self._memoise = bool(memoise)
         self._time_limit = float(s.mpc.solver.time_limit or 0.0)
         self._static = {}           # (time, footholds) -> TickData, modes without steps
+        # the swing-reach rule on the footstep of the swing under way (with step adjustment)
+        limits = SwingLimits.from_scenario(s)
+        self.reach = SwingReach(self.plan, limits) if (self.builder.steps_on and
+                                                        limits.active) else None
 
     # ------------------------------------------------------------ state
     def initial_state(self) -> MpcState:
@@ -135,6 +143,7 @@ class MpcTick:
         ref = self.plan.cop_reference(0.0, footholds)
         steps = np.zeros((self.plan.n_steps, 3))
         steps[:, :2] = footholds[2:]
+        steps[:, 2] = self.plan.heights[2:]
         z = float(self.height.z(0.0))
         out = TickOutput(
             dcm=np.array([ref[0], ref[1], z]), com=np.array([ref[0], ref[1], z]), cop=ref.copy(),
@@ -165,8 +174,12 @@ class MpcTick:
         psi0[:, X] = com_state[:2]
         psi0[:, _MEMORY] = memory
         footholds = state.footholds
+        swing, box = state.swing, None
         if self.builder.steps_on or not self._memoise:
             d = self.builder.build(t, psi0, footholds, tp=tp)
+            if self.reach is not None:
+                swing = self.reach.state_at(state.swing, t, footholds)
+                d, box = self.reach.bound(d, swing, footholds)
         else:
             # Without step adjustment the footholds stay the plan's (or the landings
             # measured): a tick's data are a function of its time and initial state, and
@@ -189,7 +202,13 @@ class MpcTick:
             used = sol.slot_step >= 0
             if used.any():
                 footholds = footholds.copy()
-                footholds[2 + sol.slot_step[used]] = sol.slots[used]
+                idx = 2 + sol.slot_step[used]
+                footholds[idx] = sol.slots[used]
+                if self.plan.has_regions:
+                    # each footstep in its region exactly (the solver meets the bound
+                    # to its tolerance)
+                    footholds[idx] = np.clip(footholds[idx], self.plan.regions[idx, 0],
+                                             self.plan.regions[idx, 1])
                 _frozen(footholds)
             psi_now, psi_next = sol.psi[:, 0], sol.psi[:, 1]
         else:
@@ -203,11 +222,20 @@ class MpcTick:
             psi_now = self._interp(last, t)
             psi_next = self._interp(last, t + self.builder.Tk[0])
             psi_now[:, [XI, X]] = psi0[:, [XI, X]]
+        if box is not None:
+            # the command meets the reach exactly (the solver meets its bound to its
+            # tolerance, and a held command to the reach's sampling)
+            j = 2 + int(d.slot_step[0])
+            p = np.minimum(np.maximum(footholds[j], box[0]), box[1])
+            if not np.array_equal(p, footholds[j]):
+                footholds = footholds.copy()
+                footholds[j] = p
+                _frozen(footholds)
         out = self._outputs(hp, psi_now, psi_next, status, sol, footholds, failures,
                             state.bad_states, state.overruns)
         return _evolve(state, footholds=footholds, output=out,
                           memory=_frozen(psi_next[:, _MEMORY]), last=last,
-                          solver=sol.solver_state, failures=failures), out
+                          solver=sol.solver_state, failures=failures, swing=swing), out
 
     def pin_landings(self, state: MpcState, t: float, feet) -> MpcState:
         """Pin every footstep whose touchdown has come (and is not pinned yet) to the
@@ -269,7 +297,7 @@ class MpcTick:
         hd = (0.5 * (n0[HD] + x0[HD]), 0.5 * (n1[HD] + x1[HD]))
         steps = np.empty((self.plan.n_steps, 3))
         steps[:, :2] = footholds[2:]
-        steps[:, 2] = self.height.ground
+        steps[:, 2] = self.plan.heights[2:]
         return TickOutput(
             dcm=np.array([x0[XI], x1[XI], z1 + hp["zd1"] / hp["w1"]]),
             com=np.array([x0[X], x1[X], z1]),

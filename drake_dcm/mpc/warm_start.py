@@ -107,7 +107,8 @@ class WarmStarter:
             xb = [lay.S(ax, k1[:, None], lay.comps[None, :]) for ax in range(2)]
             S = R.stack
             yb = [S["dyn"][ax].reshape(N, len(lay.dyn)) for ax in range(2)]
-            yb += [S[name][ax][:, None] for name in ("lo", "hi", "hd", "h", "reach15") for ax in range(2)]
+            yb += [S[name][ax][:, None] for name in ("lo", "hi", "hd", "h", "reach15", "cop_abs")
+                   for ax in range(2) if S[name].size]
             yb.append(R.blocks["hull"][:, None])
             w = (shift_map(lay.n, xb), shift_map(R.n_rows, yb))
             if len(self._shift_cache) < SHIFT_MEMO:
@@ -137,6 +138,8 @@ class WarmStarter:
             p = xx[:, lay.nx * N:]
             fill = np.where(d.slot_free, d.slot_nominal.T, d.slot_value)
             p[:] = np.where(has[None, :], p[:, srcc], fill)
-            rw = R.stack["slot"]
-            y[rw] = np.where(has[None, :], y[rw[:, srcc]], 0.0)
+            for name in ("slot", "region"):
+                rw = R.stack[name]
+                if rw.size:
+                    y[rw] = np.where(has[None, :], y[rw[:, srcc]], 0.0)
         return x, y

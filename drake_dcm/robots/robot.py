@@ -148,19 +148,56 @@ class Robot:
         return self._ik
 
     def standing_posture(self, plant, context, com_height: float = 0.80, model_instance=None,
-                         feet_x: float = 0.0) -> np.ndarray:
+                         feet_x: float = 0.0, feet_z: float = 0.0) -> np.ndarray:
         """Set ``context`` to the nominal stance (``standing``) and zero velocity: both
-        soles flat on z = 0 at (feet_x, +-stance_width / 2), base upright, the CoM
-        ``com_height`` above the feet centre. Returns the joint angles in
-        :attr:`joint_names` order; :class:`~drake_dcm.robots.posture.PostureError` (a
-        ValueError) if the robot cannot stand so."""
+        soles flat on z = feet_z (a raised start: a landing, a block) at
+        (feet_x, +-stance_width / 2), base upright, the CoM ``com_height`` above the feet
+        centre. Returns the joint angles in :attr:`joint_names` order;
+        :class:`~drake_dcm.robots.posture.PostureError` (a ValueError) if the robot
+        cannot stand so."""
         plant.SetVelocities(context, np.zeros(plant.num_velocities()))
         if self.description.standing.method == "sagittal":
             _posture.sagittal_posture(self.description, plant, context, com_height,
                                       model_instance, feet_x)
         else:
             _posture.ik_posture(self, plant, context, com_height, model_instance, feet_x)
+        if feet_z:
+            base = self.base_body(plant, model_instance)
+            X = base.EvalPoseInWorld(context)
+            plant.SetFreeBodyPose(context, base, RigidTransform(
+                X.rotation(), X.translation() + np.array([0.0, 0.0, float(feet_z)])))
         return self.joint_positions(plant, context, model_instance)
+
+    def add_sole_points(self, plant, spacing: float = 0.02, model_instance=None) -> int:
+        """Contact spheres (``sole.sphere_radius``, ``sole.friction``, their bottoms on the
+        sole plane) on a grid at most ``spacing`` apart over each sole rectangle, besides
+        its corners (before Finalize): a foot on a stone smaller than the sole rests on
+        the points over the stone, within ``spacing`` of the stone's edges. Returns the
+        number added per foot."""
+        from pydrake.geometry import ProximityProperties, Sphere
+        from pydrake.multibody.plant import CoulombFriction
+        d = self.description
+        r = float(d.sole.sphere_radius)
+        props = ProximityProperties()
+        mu = float(d.sole.friction)
+        props.AddProperty("material", "coulomb_friction", CoulombFriction(mu, mu))
+        props.AddProperty("material", "hunt_crossley_dissipation", 1.0)
+        grid = [int(np.ceil(v / spacing - 1e-9)) + 1 for v in (d.sole.length, d.sole.width)]
+        xs = np.linspace(-0.5 * d.sole.length, 0.5 * d.sole.length, grid[0])
+        ys = np.linspace(-0.5 * d.sole.width, 0.5 * d.sole.width, grid[1])
+        n = 0
+        for side, frame in zip(("left", "right"), self.sole_frames(plant, model_instance)):
+            X_BF = frame.GetFixedPoseInBodyFrame()
+            n = 0
+            for i, x in enumerate(xs):
+                for j, y in enumerate(ys):
+                    if i in (0, grid[0] - 1) and j in (0, grid[1] - 1):
+                        continue          # (the corners: the model's own spheres)
+                    X = X_BF @ RigidTransform(np.array([x, y, r]))
+                    plant.RegisterCollisionGeometry(frame.body(), X, Sphere(r),
+                                                    f"{side}_sole_point_{i}_{j}", props)
+                    n += 1
+        return n
 
     def joint_positions(self, plant, context, model_instance=None) -> np.ndarray:
         """Joint angles in :attr:`joint_names` order."""
@@ -225,6 +262,29 @@ def load_robot(ref: str = DEFAULT_ROBOT, field: str = "humanoid.robot") -> Robot
     the description's field on bad input."""
     _, path = load_description(ref, field)
     return _robot(str(path), path.stat().st_mtime_ns)
+
+
+def add_terrain(plant, terrain, mu: float = 1.0) -> None:
+    """Register each box of ``terrain`` (:class:`~drake_dcm.model.terrain.Terrain`) on the
+    world body, from its floor to the box's top, for collision and drawing (before
+    Finalize; the floor itself is :func:`add_ground`'s)."""
+    from pydrake.geometry import Box, ProximityProperties
+    from pydrake.multibody.plant import CoulombFriction
+
+    props = ProximityProperties()
+    props.AddProperty("material", "coulomb_friction", CoulombFriction(mu, mu))
+    props.AddProperty("material", "hunt_crossley_dissipation", 1.0)
+    for i, bx in enumerate(terrain.boxes):
+        lx, ly = bx.hi[0] - bx.lo[0], bx.hi[1] - bx.lo[1]
+        lz = bx.top - terrain.floor
+        X = RigidTransform([0.5 * (bx.lo[0] + bx.hi[0]), 0.5 * (bx.lo[1] + bx.hi[1]),
+                            terrain.floor + 0.5 * lz])
+        plant.RegisterCollisionGeometry(plant.world_body(), X, Box(lx, ly, lz),
+                                        f"terrain_box_{i}", props)
+        shade = 0.45 + 0.35 * (i % 2)
+        plant.RegisterVisualGeometry(plant.world_body(), X, Box(lx, ly, lz),
+                                     f"terrain_box_{i}_visual",
+                                     np.array([shade, shade * 0.9, 0.7 * shade, 1.0]))
 
 
 def add_ground(plant, mu: float = 1.0, scene_graph=None):

@@ -21,9 +21,10 @@ from drake_dcm.evaluation.humanoid_log import make_humanoid_log
 from drake_dcm.evaluation.humanoid_metrics import captured, soles_polygon
 
 
-def _fallen(plant, pctx, pelvis, torso, verdict) -> bool:
-    """``verdict``: :class:`~drake_dcm.config.humanoid.HumanoidVerdict`."""
-    z = pelvis.EvalPoseInWorld(pctx).translation()[2]
+def _fallen(plant, pctx, pelvis, torso, verdict, ground: float = 0.0) -> bool:
+    """``verdict``: :class:`~drake_dcm.config.humanoid.HumanoidVerdict`; ``ground``: the
+    support's height, which the pelvis height is measured from (uneven terrain)."""
+    z = pelvis.EvalPoseInWorld(pctx).translation()[2] - ground
     cos_lim = np.cos(np.radians(verdict.fall_tilt_deg))
     tilt = min(pelvis.EvalPoseInWorld(pctx).rotation().matrix()[2, 2],
                torso.EvalPoseInWorld(pctx).rotation().matrix()[2, 2])
@@ -60,7 +61,8 @@ def _simulate(diagram, parts, t_end=None, html=None, meshcat=None, early_capture
     pctx = plant.GetMyMutableContextFromRoot(ctx)
     robot = parts["robot"]
     robot.standing_posture(plant, pctx, com_height=s_run.height.com_height,
-                           feet_x=s_run.gait.left_foot[0])
+                           feet_x=s_run.gait.left_foot[0], feet_z=float(plan.heights[0]))
+    uneven = plan.uneven
     pelvis = robot.base_body(plant)
     torso = robot.torso_body(plant)
     fell_at = [None]
@@ -70,7 +72,8 @@ def _simulate(diagram, parts, t_end=None, html=None, meshcat=None, early_capture
     period = s_run.mpc.period
 
     def monitor(root):
-        if _fallen(plant, pctx, pelvis, torso, verdict):
+        ground = plan.support_height(root.get_time()) if uneven else 0.0
+        if _fallen(plant, pctx, pelvis, torso, verdict, ground):
             fell_at[0] = root.get_time()
             return EventStatus.ReachedTermination(diagram, "fell")
         t = root.get_time()

@@ -46,7 +46,8 @@ from pydrake.systems.primitives import LogVectorOutput
 from drake_dcm.config.scenario import Scenario
 from drake_dcm.model.gait import FootstepPlan
 from drake_dcm.model.height import HeightPlan
-from drake_dcm.robots import add_ground, load_robot
+from drake_dcm.model.terrain import Terrain
+from drake_dcm.robots import add_ground, add_terrain, load_robot
 from drake_dcm.systems.humanoid_probe import HumanoidProbe
 from drake_dcm.systems.push_disturbance import PushDisturbance
 from drake_dcm.systems.push_to_spatial_force import PushToSpatialForce
@@ -60,12 +61,22 @@ _MESHCAT_PERIOD = 1 / 32
 
 def add_humanoid_plant(b, s: Scenario):
     """The simulated robot (``humanoid.robot``) on a ground, discrete (the scenario's
-    plant period) with SAP point contact. Returns (plant, scene_graph), finalized."""
+    plant period) with SAP point contact. Returns (plant, scene_graph), finalized.
+
+    With terrain (``terrain.boxes``) the boxes collide and are drawn, and where a foot is
+    planned partly on its surface (a stone smaller than the sole) each sole gets a grid
+    of contact spheres besides its corners, so that it rests on its part over the
+    stone."""
     plant, scene_graph = AddMultibodyPlantSceneGraph(b, s.sim.plant_period)
     plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
     plant.set_contact_model(ContactModel.kPoint)
-    load_robot(s.humanoid.robot).add_to(plant)
+    robot = load_robot(s.humanoid.robot)
+    robot.add_to(plant)
     add_ground(plant, mu=s.humanoid.ground_friction, scene_graph=scene_graph)
+    if s.terrain.boxes:
+        add_terrain(plant, Terrain.from_scenario(s), mu=s.humanoid.ground_friction)
+        if FootstepPlan.from_scenario(s).partial:
+            robot.add_sole_points(plant, spacing=s.terrain.support_margin)
     plant.Finalize()
     plant.set_name("plant")
     return plant, scene_graph
@@ -132,6 +143,7 @@ def _add_loggers(b, opt, s, state, probe, ctl, push) -> dict:
         "cmp_command": LogVectorOutput(ctl.GetOutputPort("cmp_command"), b, lp),
         "schedule": LogVectorOutput(ctl.GetOutputPort("contact_schedule"), b, lp),
         "swing_target": LogVectorOutput(ctl.GetOutputPort("swing_foot_target"), b, lp),
+        "qp_forces": LogVectorOutput(ctl.GetOutputPort("contact_forces"), b, lp),
     }
     for name in ("desired_dcm", "desired_cop", "desired_cmp", "desired_hdot", "desired_h",
                  "footsteps"):

@@ -33,7 +33,7 @@ Ports of the subdiagram
           ``desired_dcm`` (3), ``desired_com`` (3), ``desired_cop`` (2),
           ``desired_cmp`` (2), ``desired_hdot`` (2), ``desired_h`` (2),
           ``footsteps`` (3 n_steps),
-          ``mpc_status`` (5): the MPC's outputs.
+          ``mpc_status`` (6): the MPC's outputs.
           ``cmp_command`` (3), ``contact_schedule`` (2), ``swing_foot_target`` (12),
           ``com_state`` (6), ``sole_positions`` (6).
 """
@@ -51,6 +51,7 @@ from drake_dcm.systems.dcm_mpc_controller import DcmMpcController
 from drake_dcm.systems.swing_foot_trajectory import SwingFootTrajectory
 from drake_dcm.systems.whole_body_controller import WholeBodyController
 from drake_dcm.mpc.tick import MpcTick
+from drake_dcm.model.swing_reach import SwingLimits
 from drake_dcm.robots import load_robot
 
 #: exported outputs: name -> (system key, port name)
@@ -102,7 +103,8 @@ def add_walking_controller(builder, scenario, plant, plan, height, mpc_factory=N
     mpc = b.AddNamedSystem("mpc", DcmMpcController(tick, pin_landed_feet=opt.pin_landed_feet))
     swing = b.AddNamedSystem("swing_foot", SwingFootTrajectory(
         plan, ground=s.height.ground, apex=opt.swing.apex, period=opt.wbc_period,
-        touchdown_depth=opt.swing.touchdown_depth, retarget_until=opt.swing.retarget_until))
+        touchdown_depth=opt.swing.touchdown_depth, retarget_until=opt.swing.retarget_until,
+        clearance=opt.swing.edge_clearance, limits=SwingLimits.from_scenario(s)))
     law = b.AddNamedSystem("dcm_tracking", DcmTrackingLaw(height, s.mpc.period, opt.dcm_gain))
     # (x, y) -> (x, y, 0): the MPC plans the horizontal momentum, the WBC damps L_z to 0
     hd3 = b.AddNamedSystem("hdot3", MatrixGain(_xy_to_xyz(1.0 if opt.use_hdot else 0.0)))
@@ -113,7 +115,7 @@ def add_walking_controller(builder, scenario, plant, plan, height, mpc_factory=N
     if opt.respect_contact_size and min(s.gait.contact_size) > 0:
         wp.contact_half_size = [float(h) for h in plan.foot_half]
     wbc = b.AddNamedSystem("wbc", WholeBodyController(plant, mu=opt.wbc_friction, params=wp,
-                                                      robot=robot))
+                                                      robot=robot, terrain=plan.uneven))
 
     state = x_in.get_output_port()
     b.Connect(state, est.GetInputPort("plant_state"))
@@ -134,6 +136,8 @@ def add_walking_controller(builder, scenario, plant, plan, height, mpc_factory=N
     b.Connect(h3.get_output_port(), wbc.GetInputPort("desired_h"))
     b.Connect(swing.GetOutputPort("swing_foot_target"), wbc.GetInputPort("swing_foot_target"))
     b.Connect(swing.GetOutputPort("contact_schedule"), wbc.GetInputPort("contact_schedule"))
+    if plan.clipped:     # feet partly on their surfaces: the WBC's forces on those parts
+        b.Connect(swing.GetOutputPort("contact_patches"), wbc.GetInputPort("contact_patches"))
 
     systems = dict(estimator=est, mpc=mpc, swing=swing, law=law, hdot3=hd3, h3=h3, wbc=wbc)
     b.ExportInput(x_in.get_input_port(), "plant_state")

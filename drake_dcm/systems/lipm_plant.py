@@ -6,12 +6,17 @@ pendulum about the CMP, with the height given by the CoM height plan:
     x_ddot = lambda^2 (x - cmp) + F/m,   lambda^2 = (g + z_ddot)/(z - z_g)     (eqs. 1, 5)
     cmp = cop + [Hdot_y, -Hdot_x] / (m (g + z_ddot))                            (eq. 7)
 
-integrated exactly (cosh/sinh) over each period for the held command. What a
+integrated exactly (cosh/sinh) over each period for the held command. On uneven
+terrain z_g is the height of the applied CoP: the stance foot's in single support, and
+in double support the feet's heights interpolated along the line between them. What a
 real robot would impose is imposed here, whatever the controller asks: the CoP
 is projected onto the real support polygon (one foot rectangle in SSP, the
-convex hull of both in DSP), |Hdot| per axis is clipped to hdot_max and the
+convex hull of both in DSP; each foot's part on its surface), |Hdot| per axis is clipped to hdot_max and the
 upper body's momentum |H| per axis to h_max; each foot is placed at the
-adjusted footstep read at its touchdown time.
+adjusted footstep read at its touchdown time, within the swing foot's reach: the plant
+keeps the swing foot's state, advanced at each MPC tick along the path to the footstep
+commanded then, and lands it no farther than that path can go in the time left (the
+swing-reach rule of :mod:`drake_dcm.model.swing_reach`, the MPC's own bound).
 
 Input ports:
     desired_cop (2), desired_hdot (2: Hdot_x, Hdot_y, N.m), footsteps (3 n),
@@ -45,12 +50,17 @@ from pydrake.systems.framework import BasicVector, LeafSystem
 from drake_dcm.model.dynamics import cmp_rates_xy, hdot_xy
 from drake_dcm.model.gait import FootstepPlan, closest_point, polygon_edges
 from drake_dcm.model.height import HeightPlan
+from drake_dcm.model.swing_reach import (SwingLimits, SwingState, clip_to_reach,
+                                         previous_same_side, reach_interval)
 from drake_dcm.config.scenario import Scenario
 from drake_dcm.systems.push_disturbance import force3, push_active
 
 COM, VEL, HM, COP_, CMP_, HD_, FELL = (slice(0, 2), slice(2, 4), slice(4, 6), slice(6, 8),
                                        slice(8, 10), slice(10, 12), slice(12, 14))
 NFIX = 14
+# the swing foot's state, at the end of the state vector: footstep (-1: none), time of
+# the state (the MPC tick), position, velocity and acceleration (x, y each)
+SWING = 8
 
 
 class LipmPlant(LeafSystem):
@@ -75,8 +85,8 @@ class LipmPlant(LeafSystem):
 
     Discrete state: the CoM position and velocity, the upper-body momentum, the CoP,
     CMP and Hdot applied over the last step, the fall flag and time, the footholds and
-    which of them are placed; in block mode also the command of the last event, and the
-    push force as a numeric parameter. The support polygon of a phase and footholds,
+    which of them are placed, the swing foot's state; in block mode also the command of
+    the last event, and the push force as a numeric parameter. The support polygon of a phase and footholds,
     and the pendulum's constants, are caches (functions of the state and the plan)."""
 
     def __init__(self, s: Scenario, plan: FootstepPlan, height: HeightPlan, com0=None,
@@ -93,7 +103,9 @@ class LipmPlant(LeafSystem):
         self._hdot_in = self.DeclareVectorInputPort("desired_hdot", 2)
         self._steps_in = self.DeclareVectorInputPort("footsteps", 3 * plan.n_steps)
         self._force_in = self.DeclareVectorInputPort("external_force", 3)
-        x0 = np.zeros(NFIX + 3 * self.nf)
+        x0 = np.zeros(NFIX + 3 * self.nf + SWING)
+        self._sw = NFIX + 3 * self.nf
+        x0[self._sw] = -1.0
         ref0 = plan.cop_reference(0.0)
         x0[COM] = ref0 if com0 is None else com0
         x0[COP_] = x0[CMP_] = ref0
@@ -122,12 +134,21 @@ class LipmPlant(LeafSystem):
         self._touchdown = plan.touchdown.tolist()
         r = s.robot
         self._hdot_max, self._h_max, self._fall_margin = r.hdot_max, r.h_max, s.sim.fall_com_margin
+        self._uneven = plan.uneven
+        limits = SwingLimits.from_scenario(s)
+        self._limits = limits if limits.active else None
+        self._prev_same = previous_same_side(plan).tolist()
+        self._tick = float(s.mpc.period)
 
     def _xv(self, ctx):
         return ctx.get_discrete_state(self._x).value()
 
     def footholds(self, x):
         return np.asarray(x[NFIX:NFIX + 2 * self.nf]).reshape(self.nf, 2)
+
+    def placed(self, x) -> np.ndarray:
+        """Per foothold, whether it is placed (1.0; the two initial feet are)."""
+        return np.asarray(x[NFIX + 2 * self.nf:NFIX + 3 * self.nf])
 
     def fallen(self, ctx) -> bool:
         return self._xv(ctx)[12] > 0.5
@@ -145,14 +166,19 @@ class LipmPlant(LeafSystem):
             self._poly_key, self._poly = key, (poly, polygon_edges(poly))
         return self._poly
 
-    def _pendulum(self, tm):
+    def _pendulum(self, tm, zc=None):
         """(fz, lambda, cosh(lambda dt), sinh(lambda dt)) at the step midpoint tm:
-        fz = m (g + z_ddot) and lambda^2 the LIPM stiffness; constant for a flat height."""
+        fz = m (g + z_ddot) and lambda^2 the LIPM stiffness; constant for a flat height.
+        ``zc``: the CoP's height (uneven terrain; None: the height plan's ground)."""
         if self._pendulum_const is not None:
             return self._pendulum_const
         h = self.height
         fz = self.mass * (h.g + float(h.zdd(tm)))
-        lam = math.sqrt(float(h.stiffness(tm)))
+        if zc is None:
+            lam = math.sqrt(float(h.stiffness(tm)))
+        else:
+            lam = math.sqrt(max(h.g + float(h.zdd(tm)), 0.0)
+                            / max(float(h.z(tm)) - zc, 1e-3))
         out = fz, lam, math.cosh(lam * self.dt), math.sinh(lam * self.dt)
         if h.constant:
             self._pendulum_const = out
@@ -169,7 +195,7 @@ class LipmPlant(LeafSystem):
         for k, idx in enumerate(self.plan.feet_on_ground(t)):
             if idx is not None:
                 feet[3 * k:3 * k + 2] = pos[idx]
-                feet[3 * k + 2] = self.height.ground
+                feet[3 * k + 2] = self.plan.heights[idx]
         out.SetFromVector(feet)
 
     def _land_feet(self, read_steps, t, x) -> bool:
@@ -185,6 +211,8 @@ class LipmPlant(LeafSystem):
                 px, py = steps[3 * j], steps[3 * j + 1]
                 if not (math.isfinite(px) and math.isfinite(py)):
                     px, py = plan.nominal[2 + j].tolist()
+                if self._limits is not None and int(x[self._sw]) == j:
+                    px, py = self._reach_clip(x, j, px, py)
                 x[NFIX + 2 * (2 + j)], x[NFIX + 2 * (2 + j) + 1] = px, py
                 x[NFIX + 2 * nf + 2 + j] = 1.0
         return steps is not None
@@ -195,6 +223,10 @@ class LipmPlant(LeafSystem):
             return
         t = ctx.get_time()
         landed = self._land_feet(lambda: self._steps_in.Eval(ctx).tolist(), t, x)
+        if self._limits is not None:
+            tick = round(t / self._tick) * self._tick
+            if abs(t - tick) < 1e-9:
+                landed |= self._swing_tick(tick, x, lambda: self._steps_in.Eval(ctx).tolist())
         self._step(t, x, self._cop_in.Eval(ctx).tolist(), self._hdot_in.Eval(ctx).tolist(),
                    self._force_in.Eval(ctx).tolist(), lambda tt: self._support(tt, x)[1])
         out = dstate.get_mutable_value(self._x)
@@ -245,11 +277,67 @@ class LipmPlant(LeafSystem):
                 self._land_feet(lambda c=cmd: c[4:], t, x)
                 edges.clear()
                 due = self._next_touchdown(x)
+            if j == 0 and self._limits is not None:     # (the step at the tick T_k)
+                self._swing_tick(round(t / self._tick) * self._tick, x, lambda c=cmd: c[4:])
             self._step(t, x, cmd[0:2], cmd[2:4],
                        force if push_active(t, push.start, push.duration) else zero, support)
             if x[12] > 0.5:
                 break
         dstate.get_mutable_value(self._x)[:] = x
+
+    def _cop_height(self, t, x, cx, cy) -> float:
+        """The height of the CoP (cx, cy) on the support at t (uneven terrain)."""
+        sup = self.plan.support(t)
+        hts = self.plan.heights
+        if len(sup) == 1 or hts[sup[0]] == hts[sup[-1]]:
+            return float(hts[sup[0]])
+        a, b = sup[0], sup[-1]
+        ax, ay = x[NFIX + 2 * a], x[NFIX + 2 * a + 1]
+        dx, dy = x[NFIX + 2 * b] - ax, x[NFIX + 2 * b + 1] - ay
+        dd = dx * dx + dy * dy
+        f = 0.0 if dd < 1e-12 else min(max(((cx - ax) * dx + (cy - ay) * dy) / dd, 0.0), 1.0)
+        return float(hts[a] + f * (hts[b] - hts[a]))
+
+    def _swing_state(self, x) -> SwingState:
+        b = self._sw
+        return SwingState(int(x[b]), x[b + 1], np.array(x[b + 2:b + 4]),
+                          np.array(x[b + 4:b + 6]), np.array(x[b + 6:b + 8]))
+
+    def _reach_clip(self, x, j, px, py) -> tuple[float, float]:
+        """(px, py) within the reach of the swing foot's state (x) of footstep j."""
+        sw = self._swing_state(x)
+        lo, hi = reach_interval(sw.x, sw.v, sw.a, self._touchdown[j] - sw.t, self._limits)
+        if lo[0] <= px <= hi[0] and lo[1] <= py <= hi[1]:
+            return px, py
+        return tuple(clip_to_reach([px, py], lo, hi).tolist())
+
+    def _swing_tick(self, t, x, read_steps) -> bool:
+        """At the MPC tick t: the swing foot's state (x, in place) advanced from the last
+        tick along the path to the footstep commanded over that tick (``read_steps()``),
+        clipped to its reach; at rest on its foothold at lift-off; none once landed.
+        Returns whether the state changed."""
+        b, plan = self._sw, self.plan
+        j = int(x[b])
+        changed = False
+        if j >= 0 and x[NFIX + 2 * self.nf + 2 + j]:
+            x[b] = -1.0                       # landed
+            j, changed = -1, True
+        elif j >= 0 and t > x[b + 1] + 1e-12:
+            steps = read_steps()
+            px, py = self._reach_clip(x, j, steps[3 * j], steps[3 * j + 1])
+            if math.isfinite(px) and math.isfinite(py):
+                sw = self._swing_state(x).advance(np.array([px, py]), self._touchdown[j], t)
+                x[b + 1:b + 8] = [sw.t, *sw.x.tolist(), *sw.v.tolist(), *sw.a.tolist()]
+                changed = True
+        if j < 0:
+            ph = plan.phase(t)
+            k = ph.step
+            if len(ph.support) == 1 and k >= 0 and not x[NFIX + 2 * self.nf + 2 + k]:
+                f = self._prev_same[k]
+                x[b:b + 8] = [float(k), float(plan.liftoff[k]), x[NFIX + 2 * f],
+                              x[NFIX + 2 * f + 1], 0.0, 0.0, 0.0, 0.0]
+                changed = True
+        return changed
 
     def _next_touchdown(self, x) -> float:
         """The touchdown time of the first footstep not latched yet (inf: none left)."""
@@ -288,7 +376,10 @@ class LipmPlant(LeafSystem):
         nx = min(max(ax + rx * dt, -hmax), hmax)
         ny = min(max(ay + ry * dt, -hmax), hmax)
         rx, ry = (nx - ax) / dt, (ny - ay) / dt
-        fz, lam, ch, sh = self._pendulum_const or self._pendulum(t + 0.5 * dt)
+        if self._uneven:
+            fz, lam, ch, sh = self._pendulum(t + 0.5 * dt, self._cop_height(t, x, cx, cy))
+        else:
+            fz, lam, ch, sh = self._pendulum_const or self._pendulum(t + 0.5 * dt)
         mx, my = cx + rx / fz, cy + ry / fz
         fx, fy = force[0], force[1]
         fx, fy = (fx if math.isfinite(fx) else 0.0), (fy if math.isfinite(fy) else 0.0)

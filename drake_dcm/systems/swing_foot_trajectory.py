@@ -10,13 +10,34 @@ with s = (t - liftoff) / ssp, q the quintic smoothstep (zero velocity and
 acceleration at both ends), p0 the sole position latched at lift-off and p1
 the CURRENT adjusted footstep from the MPC: when the MPC moves a footstep the
 end point moves with it (re-targeted every evaluation, until the phase
-``retarget_until``). The bump peaks at s = 0.4 (C = 1 / (0.4^2 0.6^3)), where it
+``retarget_until``).
+
+With the swing-reach rule (``limits``, :mod:`drake_dcm.model.swing_reach`) the
+horizontal path is instead the quintic re-planned from the foot's target state (position,
+velocity, acceleration, latched every ``period``) to the MPC's footstep, clipped to the
+reach of that state: the same path as above while the footstep does not move, a smooth
+one when it does, and one that never asks for more than the limits. The MPC bounds the
+footstep by the same reach, so the clip only removes its solver's tolerance. The bump peaks at s = 0.4 (C = 1 / (0.4^2 0.6^3)), where it
 equals ``apex``, and has zero velocity at both ends. It lifts first (at a quarter
 of the swing the foot is at 0.76 apex, against 0.42 for the symmetric
 64 s^3 (1 - s)^3): a trailing leg that is almost straight at lift-off lowers its
 foot while the hip swings it forward, and a late lift keeps that foot at the
 ground. A stance foot gets its measured sole position (or, without the optional
 ``feet_measured`` input, its foothold) and zero velocity.
+
+Over uneven terrain the path clears the edges between surfaces of different height
+(:func:`terrain_profile`): while the foot moves horizontally, its sole, widened by
+``clearance``, stays ``clearance`` above every surface under it that is higher than
+the lower of its two end surfaces. Where the path above does not, the horizontal
+motion is confined to [sigma0, sigma1] of the swing and the height change to
+[tau0, tau1], with the bump's height A raised to what the terrain needs:
+
+    p_xy(s) = p0_xy + (p1_xy - p0_xy) * q((s - sigma0) / (sigma1 - sigma0))
+    p_z(s)  = p0_z  + (p1_z  - p0_z)  * q((s - tau0) / (tau1 - tau0)) + A C s^2 (1 - s)^3
+
+(lift first and move over a step up, move first and descend from a step down). The
+profile is planned once per footstep from the plan (the end point still moves with the
+MPC's footstep).
 """
 from __future__ import annotations
 
@@ -26,6 +47,7 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from drake_dcm.model.gait import FootstepPlan
 from drake_dcm.model.height import smoothstep5
+from drake_dcm.model.swing_reach import SwingState, clip_to_reach, evaluate, reach_interval
 
 
 # the swing phase of the apex: where s^2 (1 - s)^3 is largest (2/5), a property of the
@@ -52,6 +74,89 @@ def swing_point(p0, p1, s, T, apex):
     return pos, vel
 
 
+def _ramp(s, a, b):
+    """q((s - a) / (b - a)) and its derivative in s (0 outside [a, b])."""
+    q, qd, _ = smoothstep5(float((s - a) / (b - a)))
+    inside = a < s < b
+    return float(q), (float(qd) / (b - a) if inside else 0.0)
+
+
+def terrain_swing_point(p0, p1, s, T, profile):
+    """Position and velocity of the terrain path (module docstring) at phase s of a swing
+    of duration T; ``profile`` = (sigma0, sigma1, tau0, tau1, A)."""
+    p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
+    sg0, sg1, ta0, ta1, A = profile
+    s = float(np.clip(s, 0.0, 1.0))
+    u, ud = _ramp(s, sg0, sg1)
+    w, wd = _ramp(s, ta0, ta1)
+    b, bd = bump(s)
+    pos = p0 + (p1 - p0) * u
+    vel = (p1 - p0) * ud / T
+    pos[2] = p0[2] + (p1[2] - p0[2]) * w + A * b
+    vel[2] = ((p1[2] - p0[2]) * wd + A * bd) / T
+    return pos, vel
+
+
+# (sigma0, sigma1, tau0, tau1) tried by terrain_profile, the plain path first
+_WINDOWS = tuple([(0.0, 1.0, 0.0, 1.0)] + [
+    (sg0, sg1, ta0, ta1) for sg0 in (0.0, 0.15, 0.3) for sg1 in (1.0, 0.85, 0.7)
+    for ta0 in (0.0, 0.2, 0.4) for ta1 in (1.0, 0.8, 0.6)
+    if ta1 - ta0 >= 0.4 and (sg0, sg1, ta0, ta1) != (0.0, 1.0, 0.0, 1.0)])
+
+
+def _within(xy, foot, surface) -> np.ndarray:
+    """Whether each rectangle xy +- foot lies on the bounded ``surface``'s top."""
+    if not surface.bounded:
+        return np.zeros(len(xy), dtype=bool)
+    return np.all((xy - foot >= np.asarray(surface.lo) - 1e-9)
+                  & (xy + foot <= np.asarray(surface.hi) + 1e-9), axis=1)
+
+
+def terrain_profile(terrain, p0, p1, sole_half, apex: float, clearance: float, n: int = 101):
+    """The path over ``terrain`` from p0 to p1 (3-D) of the module docstring:
+    (sigma0, sigma1, tau0, tau1, A), or None where the plain path (A = apex) already
+    clears it. A sole wholly over its start or its end surface needs no clearance
+    (it moves above the surface it stands on or lands on). Of the windows tried, each
+    with the least A that clears the terrain, the one of the least peak acceleration
+    (what the whole-body controller's swing task has to produce), or within 5 % of it
+    the one that lifts the foot least."""
+    p0, p1 = np.asarray(p0, float), np.asarray(p1, float)
+    s = np.linspace(0.0, 1.0, n)
+    low = min(p0[2], p1[2]) + 1e-6
+    foot = np.asarray(sole_half, float) + clearance
+    b = np.array([bump(v)[0] for v in s])
+    ends = (terrain.surface_at(p0[0], p0[1]), terrain.surface_at(p1[0], p1[1]))
+    best = []
+    for k, (sg0, sg1, ta0, ta1) in enumerate(_WINDOWS):
+        u = smoothstep5(np.clip((s - sg0) / (sg1 - sg0), 0.0, 1.0))[0]
+        moving = (u > 0.0) & (u < 1.0)
+        xy = p0[None, :2] + (p1 - p0)[None, :2] * u[:, None]
+        env = terrain.footprint_max(xy, foot)
+        need = moving & (env > low) & ~_within(xy, foot, ends[0]) & ~_within(xy, foot, ends[1])
+        if not need.any():
+            if k == 0:
+                return None
+            A = apex
+        else:
+            base = p0[2] + (p1[2] - p0[2]) * smoothstep5(
+                np.clip((s - ta0) / (ta1 - ta0), 0.0, 1.0))[0]
+            gap = env[need] + clearance - base[need]
+            bn = b[need]
+            if np.any((bn < 1e-6) & (gap > 0.0)):
+                continue
+            A = max(apex, float(np.max(gap / np.maximum(bn, 1e-6))))
+            if k == 0 and A <= apex:
+                return None
+        prof = (sg0, sg1, ta0, ta1, A)
+        pv = [terrain_swing_point(p0, p1, v, 1.0, prof) for v in s]
+        acc = np.linalg.norm(np.diff([v for _, v in pv], axis=0), axis=1).max() * (n - 1)
+        best.append((acc, max(x[2] for x, _ in pv), k, prof))
+    if not best:
+        return None
+    least = min(b[0] for b in best)
+    return min((b for b in best if b[0] <= 1.05 * least), key=lambda b: b[1:3])[3]
+
+
 class SwingFootTrajectory(LeafSystem):
     """Swing-foot targets (the path of the module docstring) and the contact schedule
     of the footstep plan.
@@ -65,6 +170,7 @@ class SwingFootTrajectory(LeafSystem):
         output_ports:
         - swing_foot_target
         - contact_schedule
+        - contact_patches
 
     Input ports
       ``footsteps``       (3 n) adjusted footstep plan [x, y, z] per footstep (the MPC's).
@@ -75,10 +181,15 @@ class SwingFootTrajectory(LeafSystem):
       ``swing_foot_target``  (12) left pos (3), vel (3), right pos (3), vel (3), world;
                              never NaN (a non-finite target holds the latched feet).
       ``contact_schedule``   (2) 1.0 when the left / right foot is a stance foot.
+      ``contact_patches``    (8) per foot [x_lo, y_lo, x_hi, y_hi] relative to its sole
+                             centre: a stance foot's contact patch clipped to the surface
+                             it stands on (a stepping stone), else the whole patch.
 
     Discrete state (updated every ``period``): the two lift-off positions (6),
-    tracking each foot while it is in stance and frozen while it swings, and the
-    swing end point (3), frozen after the phase ``retarget_until``.
+    tracking each foot while it is in stance and frozen while it swings, the
+    swing end point (3), frozen after the phase ``retarget_until``, and with ``limits``
+    the swing target's horizontal state (8: footstep, time, position, velocity and
+    acceleration in x, y; footstep -1 while no swing is under way).
 
     Args:
       plan: the :class:`~drake_dcm.model.gait.FootstepPlan` (timing and sides).
@@ -90,21 +201,33 @@ class SwingFootTrajectory(LeafSystem):
       retarget_until: swing phase s after which the end point is frozen (a
         footstep moved in the last part of the swing cannot be reached by a
         foot that is already descending); 1.0 = re-target until touchdown.
+      clearance: over uneven terrain, how far the sole stays from an edge it passes
+        (:func:`terrain_profile`) [m].
+      limits: the swing-reach rule's :class:`~drake_dcm.model.swing_reach.SwingLimits`
+        (None or inactive: the path of the phase alone). A footstep with a terrain path
+        keeps that path.
+
+    The terrain paths of the footsteps (:func:`terrain_profile`, from the plan) are a
+    cache derived from the plan.
     """
 
     def __init__(self, plan: FootstepPlan, ground: float = 0.0, apex: float = 0.06,
                  period: float = 1e-3, touchdown_depth: float = 0.0,
-                 retarget_until: float = 1.0):
+                 retarget_until: float = 1.0, clearance: float = 0.03, limits=None):
         super().__init__()
+        self.limits = limits if limits is not None and limits.active else None
         self.plan, self.ground, self.apex = plan, float(ground), float(apex)
+        self.clearance = float(clearance)
         self.depth = float(touchdown_depth)
         self.retarget_until = float(retarget_until)
         n = plan.n_steps
         self._steps_port = self.DeclareVectorInputPort("footsteps", 3 * n)
         self._feet_port = self.DeclareVectorInputPort("feet_measured", 6)
-        init = np.array([plan.nominal[0][0], plan.nominal[0][1], self.ground,
-                         plan.nominal[1][0], plan.nominal[1][1], self.ground,
-                         0.0, 0.0, 0.0])
+        z0 = plan.heights[:2] if plan.uneven or not plan.terrain.flat else (self.ground,) * 2
+        init = np.array([plan.nominal[0][0], plan.nominal[0][1], z0[0],
+                         plan.nominal[1][0], plan.nominal[1][1], z0[1],
+                         0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        self._profiles = self._terrain_profiles()
         self._xd = self.DeclareDiscreteState(init)
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._latch)
         # the latch and the target output both need the stance positions at the same
@@ -117,11 +240,31 @@ class SwingFootTrajectory(LeafSystem):
                                      prerequisites_of_calc={self.all_sources_ticket()})
         self.DeclareVectorOutputPort("contact_schedule", 2, self._calc_schedule,
                                      prerequisites_of_calc={self.time_ticket()})
+        self.DeclareVectorOutputPort("contact_patches", 8, self._calc_patches,
+                                     prerequisites_of_calc={self.all_sources_ticket()})
         # side index (0 left, 1 right) of each foothold
         self._side = [0 if s == "left" else 1 for s in plan.sides]
         self._initial_feet = init[:6].reshape(2, 3).copy()
 
     # ------------------------------------------------------------ helpers
+    def _terrain_profiles(self) -> list:
+        """Per footstep: its :func:`terrain_profile` (None: the plain path), planned from
+        the foothold the foot leaves to the footstep, as planned."""
+        plan = self.plan
+        out = [None] * plan.n_steps
+        if plan.terrain.flat:
+            return out
+        latest = {"left": 0, "right": 1}
+        for j in range(plan.n_steps):
+            side = plan.sides[2 + j]
+            a, b = latest[side], 2 + j
+            p0 = np.array([*plan.nominal[a], plan.heights[a]])
+            p1 = np.array([*plan.nominal[b], plan.heights[b]])
+            out[j] = terrain_profile(plan.terrain, p0, p1, plan.sole_half, self.apex,
+                                     self.clearance)
+            latest[side] = b
+        return out
+
     def _footholds(self, context) -> np.ndarray:
         """(2 + n, 3) foothold positions: initial feet then the adjusted footsteps."""
         if not self.plan.n_steps:
@@ -159,8 +302,48 @@ class SwingFootTrajectory(LeafSystem):
         if ph.step >= 0 and len(ph.support) == 1:
             if self._phase_s(ph, t) <= self.retarget_until:
                 tgt = fh[2 + ph.step]
+        swing = np.array(context.get_discrete_state(self._xd).value()[9:17])
+        if self.limits is not None:
+            swing = self._swing_latch(context, t, ph, out)
         discrete_state.get_mutable_vector(self._xd).SetFromVector(
-            np.concatenate([out.ravel(), tgt]))
+            np.concatenate([out.ravel(), tgt, swing]))
+
+    def _end_point(self, context, fh, j, s):
+        """The swing end point at phase s: the MPC's footstep, or the one latched at
+        ``retarget_until``."""
+        if s > self.retarget_until:
+            return np.array(context.get_discrete_state(self._xd).value()[6:9])
+        return fh[2 + j].copy()
+
+    def _swing_state(self, context):
+        z = context.get_discrete_state(self._xd).value()
+        return SwingState(int(z[9]), float(z[10]), np.array(z[11:13]), np.array(z[13:15]),
+                          np.array(z[15:17]))
+
+    def _reached(self, sw, p):
+        """p (2,) within the reach of the swing state sw."""
+        lo, hi = reach_interval(sw.x, sw.v, sw.a, self.plan.touchdown[sw.step] - sw.t,
+                                self.limits)
+        return clip_to_reach(p, lo, hi)
+
+    def _swing_latch(self, context, t, ph, lift):
+        """The swing target's horizontal state at t (8): at rest at the lift-off
+        position ``lift`` when a swing starts, else advanced from the last latch along
+        the path to the end point commanded since (the input now: this update reads the
+        inputs of the interval it closes)."""
+        j = ph.step
+        if j < 0 or len(ph.support) != 1 or self._profiles[j] is not None:
+            return np.array([-1.0, t, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        sw = self._swing_state(context)
+        i = self._side[2 + j]
+        if sw.step != j:
+            sw = SwingState.at_rest(j, t, lift[i])
+        elif t > sw.t:
+            fh = self._footholds(context)
+            p = self._end_point(context, fh, j, self._phase_s(ph, sw.t))
+            if np.all(np.isfinite(p[:2])):
+                sw = sw.advance(self._reached(sw, p[:2]), self.plan.touchdown[j], t)
+        return np.concatenate([[float(sw.step), sw.t], sw.x, sw.v, sw.a])
 
     @staticmethod
     def _phase_s(ph, t):
@@ -180,11 +363,18 @@ class SwingFootTrajectory(LeafSystem):
             j = ph.step
             T = max(ph.t1 - ph.t0, 1e-6)
             s = float(np.clip((t - ph.t0) / T, 0.0, 1.0))
-            p1 = fh[2 + j].copy()
-            if s > self.retarget_until:
-                p1 = np.array(context.get_discrete_state(self._xd).value()[6:9])
+            p1 = self._end_point(context, fh, j, s)
             p1[2] -= self.depth
-            pos, vel = swing_point(stance[i], p1, s, T, self.apex)
+            if self._profiles[j] is not None:
+                pos, vel = terrain_swing_point(stance[i], p1, s, T, self._profiles[j])
+            else:
+                pos, vel = swing_point(stance[i], p1, s, T, self.apex)
+                sw = self._swing_state(context) if self.limits is not None else None
+                if sw is not None and sw.step == j and np.all(np.isfinite(p1[:2])):
+                    # the horizontal path: re-planned from the latched state
+                    x, v, _ = evaluate(sw.x, sw.v, sw.a, self._reached(sw, p1[:2]),
+                                       self.plan.touchdown[j] - sw.t, t - sw.t)
+                    pos[:2], vel[:2] = x, v
             out[6 * i:6 * i + 3], out[6 * i + 3:6 * i + 6] = pos, vel
         if not np.isfinite(out).all():     # never let a NaN out: hold the latched feet
             out = np.zeros(12)
@@ -194,6 +384,16 @@ class SwingFootTrajectory(LeafSystem):
 
     def _calc_target(self, context, output):
         output.SetFromVector(self.targets(context))
+
+    def _calc_patches(self, context, output):
+        stance, on, _ = self._stance_positions(context)
+        h = np.asarray(self.plan.foot_half, dtype=float)
+        out = np.tile(np.concatenate([-h, h]), 2)
+        for i in range(2):
+            if on[i] is not None and np.all(np.isfinite(stance[i])):
+                lo, hi = self.plan.patch(on[i], stance[i][:2])
+                out[4 * i:4 * i + 4] = np.concatenate([lo - stance[i][:2], hi - stance[i][:2]])
+        output.SetFromVector(out)
 
     def _calc_schedule(self, context, output):
         on = self.plan.feet_on_ground(context.get_time())

@@ -73,6 +73,10 @@ Input ports (all vector-valued)
   ``swing_foot_target``  (12) left sole pos (3), vel (3), right sole pos (3),
                          vel (3), world; used for the foot that is not in stance
                          (feed-forward acceleration zero).
+  ``contact_patches``    (8) optional: per foot [x_lo, y_lo, x_hi, y_hi] of the
+                         rectangle that rests on its surface, in the sole frame (a foot
+                         partly on a stepping stone); the stance forces act at its
+                         corners. Unconnected: the sole's (or ``contact_half_size``'s).
 
 Output ports (held in discrete state, updated every ``params.period``)
   ``joint_torques``    (nu) actuator efforts, actuator order.
@@ -104,6 +108,7 @@ limits); a non-finite plant state gives zero torques. No NaN ever leaves.
 from __future__ import annotations
 
 import dataclasses
+import math
 import time
 
 import numpy as np
@@ -129,6 +134,8 @@ STATUS_SIZE = 5
 _NO_EFFORT_LIMIT = 1e4
 # OSQP takes +-1e30 as "no bound"
 _OSQP_INF = 1e30
+# a row without bounds: (l, u) = (-inf, inf)
+_NO_BOUNDS = np.array([[-np.inf], [np.inf]])
 
 
 @dataclasses.dataclass
@@ -164,23 +171,38 @@ def _mode_index(mode) -> int:
     return 2 * int(bool(mode[0])) + int(bool(mode[1]))
 
 
-def _skew(p):
-    return np.array([[0.0, -p[2], p[1]], [p[2], 0.0, -p[0]], [-p[1], p[0], 0.0]])
+def _patch_corners(patch) -> np.ndarray:
+    """3x4 corners of a sole-frame rectangle [x_lo, y_lo, x_hi, y_hi], in the order of
+    :meth:`Robot.contact_points`."""
+    xl, yl, xh, yh = (float(v) for v in patch)
+    return np.array([[xh, xh, xl, xl], [yh, yl, yh, yl], [0.0, 0.0, 0.0, 0.0]])
 
 
 def _rot_error(R_des: np.ndarray, R: np.ndarray) -> np.ndarray:
     """World-frame rotation vector taking R to R_des (log map of R_des R^T)."""
     E = R_des @ R.T
-    w = np.array([E[2, 1] - E[1, 2], E[0, 2] - E[2, 0], E[1, 0] - E[0, 1]])
-    cos = 0.5 * (E[0, 0] + E[1, 1] + E[2, 2] - 1.0)
-    sin = 0.5 * float(np.sqrt(w @ w))
+    # scalar arithmetic on the nine entries (the same operations as on arrays, in a
+    # third of the time)
+    (e00, e01, e02), (e10, e11, e12), (e20, e21, e22) = E.tolist()
+    w0, w1, w2 = e21 - e12, e02 - e20, e10 - e01
+    cos = 0.5 * (e00 + e11 + e22 - 1.0)
+    sin = 0.5 * math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
     if sin < 1e-6 and cos > 0.0:    # small angle: the first-order log map (sin ~ angle)
-        return 0.5 * w
+        return np.array([0.5 * w0, 0.5 * w1, 0.5 * w2])
     if cos < -0.99:   # near pi: the axis from the symmetric part (rare)
         aa = RotationMatrix(E).ToAngleAxis()
         return aa.axis() * aa.angle()
-    ang = float(np.arctan2(sin, cos))
-    return (0.5 * ang / sin) * w
+    s = 0.5 * math.atan2(sin, cos) / sin
+    return np.array([s * w0, s * w1, s * w2])
+
+
+def _index(ix) -> slice | np.ndarray:
+    """``ix`` as a slice if it is a run of consecutive indices (a view, not a copy, and
+    cheaper to index with), else as it is."""
+    ix = np.asarray(ix, dtype=int)
+    if len(ix) and np.array_equal(ix, np.arange(ix[0], ix[0] + len(ix))):
+        return slice(int(ix[0]), int(ix[0]) + len(ix))
+    return ix
 
 
 class WholeBodyController(LeafSystem):
@@ -200,6 +222,7 @@ class WholeBodyController(LeafSystem):
         - desired_h (optional)
         - contact_schedule
         - swing_foot_target
+        - contact_patches (optional)
         output_ports:
         - joint_torques
         - contact_forces
@@ -213,10 +236,14 @@ class WholeBodyController(LeafSystem):
       robot: the :class:`~drake_dcm.robots.robot.Robot` in ``plant`` (its sole
         frames and rectangle, base and torso bodies, leg joints and knee, standing
         posture); None: the shipped humanoid.
+      terrain: uneven terrain: the posture follows the desired CoM height above the
+        stance soles (their mean height) instead of above z = 0.
     """
 
-    def __init__(self, plant, mu: float = 0.7, params: WbcParams | None = None, robot=None):
+    def __init__(self, plant, mu: float = 0.7, params: WbcParams | None = None, robot=None,
+                 terrain: bool = False):
         super().__init__()
+        self._terrain = bool(terrain)
         self._p = params if params is not None else WbcParams()
         self._robot = robot = robot if robot is not None else load_robot()
         self._mu = float(mu)
@@ -285,6 +312,9 @@ class WholeBodyController(LeafSystem):
                 qs.append(plant.GetPositions(tmp)[self._q_act])
         self._posture_h = np.array(hs) if hs else np.array([self._p.nominal_com_height])
         self._posture_q = np.array(qs) if qs else self.q_nominal[None]
+        hs = self._posture_h
+        self._posture_grid = None if len(hs) == 1 or not self._p.posture_follows_height \
+            else (float(hs[0]), float(hs[-1]), float(hs[1] - hs[0]), len(hs))
         self._build_program()
         self._setup_tasks()
         self._setup_osqp()
@@ -298,6 +328,7 @@ class WholeBodyController(LeafSystem):
         self._h_port = self.DeclareVectorInputPort("desired_h", 3)
         self._sched_port = self.DeclareVectorInputPort("contact_schedule", 2)
         self._swing_port = self.DeclareVectorInputPort("swing_foot_target", 12)
+        self._patch_port = self.DeclareVectorInputPort("contact_patches", 2 * N_CORNERS)
         # discrete state: the outputs [tau (nu), forces (24), status], and the warm start
         self._ns = self.nu + NF + STATUS_SIZE
         self._xd = self.DeclareDiscreteState(self._ns)
@@ -372,8 +403,9 @@ class WholeBodyController(LeafSystem):
         self._A_full[self._r_fr] = A_fr
         self._A_full[self._r_fb, nv:] = np.eye(NF)
         self._A_full[self._r_lim.start + np.arange(n_lim), self._lim_v] = 1.0
-        self._l_full = np.full(self._m, -np.inf)
-        self._u_full = np.full(self._m, np.inf)
+        # the bounds l, u as the rows of one array (a block of both is one operation)
+        self._lu_full = np.array([np.full(self._m, -np.inf), np.full(self._m, np.inf)])
+        self._l_full, self._u_full = self._lu_full
         self._u_full[self._r_fr] = 0.0
 
     # ------------------------------------------------------------ warm start
@@ -411,22 +443,25 @@ class WholeBodyController(LeafSystem):
     def posture_reference(self, com_height: float) -> np.ndarray:
         """Nominal joint posture (actuator order) for a CoM height (interpolated
         in the table of the robot's standing postures)."""
-        hs, qs = self._posture_h, self._posture_q
-        if len(hs) == 1 or not self._p.posture_follows_height:
+        grid = self._posture_grid
+        if grid is None:
             return self.q_nominal
-        # uniform grid of heights
-        x = (min(max(float(com_height), hs[0]), hs[-1]) - hs[0]) / (hs[1] - hs[0])
-        i = min(int(x), len(hs) - 2)
+        # uniform grid of heights (its first, last and step as floats)
+        h0, h1, dh, n = grid
+        x = (min(max(float(com_height), h0), h1) - h0) / dh
+        i = min(int(x), n - 2)
         a = x - i
+        qs = self._posture_q
         return (1.0 - a) * qs[i] + a * qs[i + 1]
 
     def solve(self, x_plant, com_des, com_vel_des, com_acc_des, hdot_des,
               contact_schedule, swing_target, h_des=None,
-              warm: WbcWarmStart | None = None) -> WbcSolution:
+              warm: WbcWarmStart | None = None, patches=None) -> WbcSolution:
         """Solve one QP for the given plant state and task inputs. ``h_des`` (3):
         the planned centroidal angular momentum (the ``desired_h`` port); None: zero,
         i.e. the angular momentum is damped towards 0. ``warm``: the warm start
-        (None: :meth:`initial_warm_start`); the result's ``warm`` is the next one."""
+        (None: :meth:`initial_warm_start`); the result's ``warm`` is the next one.
+        ``patches`` (8): the ``contact_patches`` input (None: the sole's corners)."""
         t0 = time.perf_counter()
         c0 = time.thread_time()
         warm = self.initial_warm_start() if warm is None else warm
@@ -443,7 +478,6 @@ class WholeBodyController(LeafSystem):
                                            hdot_des, h_des, contact_schedule,
                                            swing_target])).all():
             return self._fallback(q, v, t0, c0, warm)
-        P = self._p
         p = self._plant
         ctx = self._ctx
         p.SetPositionsAndVelocities(ctx, x_plant)
@@ -457,108 +491,167 @@ class WholeBodyController(LeafSystem):
         cd = p.CalcCenterOfMassTranslationalVelocityInWorld(ctx)
         L = p.CalcSpatialMomentumInWorldAboutPoint(ctx, c).rotational()
 
-        stance = contact_schedule > 0.5
-        # dynamics [M, -Jc^T] y + h = B tau
-        A_dyn = self._A_dyn
-        A_dyn[:, :nv] = M
-        A = self._A_full
-        A[self._r_st] = 0.0
-        l, u = self._l_full, self._u_full
-        # task rows, stacked: A_task y ~ b_task with per-row weights w_task
+        cs0, cs1 = contact_schedule.tolist()
+        stance = (cs0 > 0.5, cs1 > 0.5)
+        # what the plant computes at this state, for _assemble
+        kb = self._kbuf
+        Jf, bias, e_rot = kb["Jf"], kb["bias"], kb["e_rot"]
+        R_head = self._R_head
+        z_st = []
+        for i, frame in enumerate(self._feet):
+            Jf[i] = p.CalcJacobianSpatialVelocity(ctx, kV, frame, self._zero3, W, W)
+            bias[i] = p.CalcBiasSpatialAcceleration(ctx, kV, frame, self._zero3, W,
+                                                    W).get_coeffs()
+            if stance[i]:     # a swing foot's forces are zero (and not OSQP variables)
+                corners = self._corners if patches is None else \
+                    _patch_corners(patches[4 * i:4 * i + 4])
+                kb["Jc"][i] = p.CalcJacobianTranslationalVelocity(ctx, kV, frame, corners,
+                                                                  W, W)
+                kb["pc"][i] = p.CalcPointsPositions(ctx, frame, corners, W)
+                if self._terrain:
+                    z_st.append(frame.CalcPoseInWorld(ctx).translation()[2])
+            else:
+                X = frame.CalcPoseInWorld(ctx)
+                kb["Xp"][i] = X.translation()
+                e_rot[i] = _rot_error(R_head, X.rotation().matrix())
+        # upright pelvis and torso: orientation errors (and angular Jacobians, biases)
+        for o, frame in enumerate((self._pelvis, self._torso)):
+            e_rot[2 + o] = _rot_error(R_head, frame.CalcPoseInWorld(ctx).rotation().matrix())
+            if o == 1 or not self._pelvis_is_base:
+                kb["Jw_o"][o] = p.CalcJacobianAngularVelocity(ctx, kV, frame, W, W)
+                kb["bias_o"][o] = p.CalcBiasSpatialAcceleration(
+                    ctx, kV, frame, self._zero3, W, W).rotational()
+        # posture reference
+        z_ref = com_des[2]
+        if self._terrain:     # the standing postures are tabled over the height above the feet
+            z_ref = z_ref - (float(np.mean(z_st)) if z_st else 0.0)
+        md = None if self._osqp is None else (self._modes.get(stance) or self._mode(stance))
+        self._assemble(M, h, q, v, c, cd, L, com_des, com_vel_des, com_acc_des, hdot_des,
+                       h_des, swing_target, self.posture_reference(z_ref), stance, md)
+        A, l, u, Q, lin = self._A_full, self._l_full, self._u_full, kb["Q"], kb["lin"]
+        if self._osqp is not None:
+            sol, iters, warm = self._solve_osqp(md, stance, warm)
+        else:
+            sol, iters, warm = self._solve_drake(Q, lin, A, l, u, warm)
+        if sol is None or not np.isfinite(sol).all():
+            out = self._fallback(q, v, t0, c0, warm)
+            out.iterations = iters
+            return out
+        warm.x = sol
+        tau = np.minimum(np.maximum((self._A_dyn @ sol)[self._v_act] + h[self._v_act],
+                                    self._neg_effort), self._effort)
+        return WbcSolution(True, tau, sol[nv:], sol[:nv], time.perf_counter() - t0,
+                           time.thread_time() - c0, iters, warm)
+
+    def _assemble(self, M, h, q, v, c, cd, L, com_des, com_vel_des, com_acc_des, hdot_des,
+                  h_des, swing_target, q_ref, stance, md):
+        """Fill the QP of one tick from the plant's quantities (``_kbuf``, set by
+        :meth:`solve`) and the task inputs: the task rows ``A_task y ~ b_task`` (weights
+        ``w_task``), the dynamics rows ``A_dyn = [M, -Jc^T]`` (``A_dyn y + h = B tau``),
+        the cost ``Q``, ``lin``, the constraint rows ``A``, ``l``, ``u``, and, ``md`` not
+        None, the values of the contact mode's reduced OSQP problem. Each step is one
+        array operation on a block of rows: what costs here is the number of numpy calls,
+        not their arithmetic."""
+        P = self._p
+        kb = self._kbuf
+        nv = self.nv
+        A_dyn, A, lu = self._A_dyn, self._A_full, self._lu_full
+        l, u = lu
         A_task, b_task, w_task = self._A_task, self._b_task, self._w_task
         r_lin, r_h, r_sw, r_pel, r_tor, r_pos = self._rows
-        A_task[r_sw] = 0.0
-        b_task[r_sw] = 0.0
-        w_task[r_sw] = 0.0
-
-        R_head = self._R_head
-        st0 = self._r_st.start
-        for i, frame in enumerate(self._feet):
+        Jf, bias = kb["Jf"], kb["bias"]
+        Vf = Jf @ v
+        # dynamics [M, -Jc^T] y + h = B tau (a swing foot's forces are zero)
+        A_dyn[:, :nv] = M
+        st0, fb0, sw0 = self._r_st.start, self._r_fb.start, r_sw.start
+        for i in range(N_FEET):
             fc = slice(nv + 12 * i, nv + 12 * i + 12)
-            if stance[i]:     # a swing foot's forces are zero (and not OSQP variables)
-                Jc = p.CalcJacobianTranslationalVelocity(ctx, kV, frame, self._corners, W, W)
-                A_dyn[:, fc] = -Jc.T
-                pc = p.CalcPointsPositions(ctx, frame, self._corners, W)
+            rs = slice(st0 + 6 * i, st0 + 6 * i + 6)
+            rb = slice(fb0 + 12 * i, fb0 + 12 * i + 12)
+            sw = slice(sw0 + 6 * i, sw0 + 6 * i + 6)
+            if stance[i]:
+                A_dyn[:, fc] = -kb["Jc"][i].T
                 # cross-product matrices of the 4 corners (minus CoM) side by side: (3, 12)
-                A_task[r_h, fc] = (self._K_cross @ (pc.T - c).ravel()).reshape(3, 12)
+                A_task[r_h, fc] = (self._K_cross @ (kb["pc"][i].T - c).ravel()).reshape(3, 12)
+                # the sole does not accelerate (the stance damping pulls its velocity to 0)
+                A[rs, :nv] = Jf[i]
+                lu[:, rs] = -bias[i] - P.stance_damping * Vf[i]
+                lu[:, rb] = self._f_lohi
+                A_task[sw] = 0.0
+                b_task[sw] = 0.0
+                w_task[sw] = 0.0
             else:
                 A_dyn[:, fc] = 0.0
                 A_task[r_h, fc] = 0.0
-            Jf = p.CalcJacobianSpatialVelocity(ctx, kV, frame, self._zero3, W, W)
-            bias = p.CalcBiasSpatialAcceleration(ctx, kV, frame, self._zero3, W, W).get_coeffs()
-            Vf = Jf @ v
-            rb = self._r_fb.start + 12 * i
-            if stance[i]:
-                A[st0 + 6 * i:st0 + 6 * i + 6, :nv] = Jf
-                l[st0 + 6 * i:st0 + 6 * i + 6] = u[st0 + 6 * i:st0 + 6 * i + 6] = \
-                    -bias - P.stance_damping * Vf
-                l[rb:rb + 12], u[rb:rb + 12] = self._f_lo, self._f_hi
-            else:
-                l[st0 + 6 * i:st0 + 6 * i + 6] = u[st0 + 6 * i:st0 + 6 * i + 6] = 0.0
-                l[rb:rb + 12] = u[rb:rb + 12] = 0.0
-                X = frame.CalcPoseInWorld(ctx)
+                A[rs, :nv] = 0.0
+                lu[:, rs] = 0.0
+                lu[:, rb] = 0.0
+                # swing foot: PD on the target (lin. rows first, then angular)
                 tgt = swing_target[6 * i:6 * i + 6]
-                a_lin = P.kp_swing * (tgt[:3] - X.translation()) + P.kd_swing * (tgt[3:] - Vf[3:])
-                a_ang = P.kp_swing_rot * _rot_error(R_head, X.rotation().matrix()) \
-                    - P.kd_swing_rot * Vf[:3]
-                rs = slice(r_sw.start + 6 * i, r_sw.start + 6 * i + 6)
-                A_task[rs.start:rs.start + 3, :nv] = Jf[3:]
-                A_task[rs.start + 3:rs.stop, :nv] = Jf[:3]
-                b_task[rs.start:rs.start + 3] = a_lin - bias[3:]
-                b_task[rs.start + 3:rs.stop] = a_ang - bias[:3]
-                w_task[rs] = self._w_swing
-        # centroidal tasks
-        a_com = com_acc_des + P.kp_com * (com_des - c) + P.kd_com * (com_vel_des - cd)
-        b_task[r_lin] = a_com - self._g
-        # Hdot_cmd = Hdot_des + k (H_des - H): tracks the planned momentum
-        b_task[r_h] = hdot_des + P.k_ang_momentum * (h_des - np.asarray(L))
-        # upright pelvis / torso
-        for frame, rows, kp, kd in ((self._pelvis, r_pel, P.kp_pelvis, P.kd_pelvis),
-                                    (self._torso, r_tor, P.kp_torso, P.kd_torso)):
-            R = frame.CalcPoseInWorld(ctx).rotation().matrix()
-            if frame is self._pelvis and self._pelvis_is_base:
-                # floating base: angular velocity = v[0:3] (world), no bias term (its
-                # rows of A_task are the constant [I 0], set up once)
-                b_task[rows] = kp * _rot_error(R_head, R) - kd * v[:3]
-                continue
-            Jw = p.CalcJacobianAngularVelocity(ctx, kV, frame, W, W)
-            bias = p.CalcBiasSpatialAcceleration(ctx, kV, frame, self._zero3, W, W).rotational()
-            A_task[rows, :nv] = Jw
-            b_task[rows] = kp * _rot_error(R_head, R) - kd * (Jw @ v) - bias
-        # posture
-        b_task[r_pos] = P.kp_posture * (self.posture_reference(com_des[2]) - q[self._q_act]) \
-            - P.kd_posture * v[self._v_act]
-        # Q = 2 A^T W A + 2 diag(reg) + 2 w_tau (S A_dyn)^T (S A_dyn), lin likewise
-        WA = (2.0 * w_task)[:, None] * A_task
-        SA = A_dyn[self._v_act]              # S A_dyn (rows of the actuated dofs)
-        Sh = h[self._v_act]
-        Q = A_task.T @ WA
-        Q += (2.0 * P.w_tau) * (SA.T @ SA)
-        Q[self._diag, self._diag] += self._reg
-        lin = -(WA.T @ b_task) + (2.0 * P.w_tau) * (SA.T @ Sh)
+                Vi, bi = Vf[i], bias[i]
+                a_lin = P.kp_swing * (tgt[:3] - kb["Xp"][i]) + P.kd_swing * (tgt[3:] - Vi[3:])
+                a_ang = P.kp_swing_rot * kb["e_rot"][i] - P.kd_swing_rot * Vi[:3]
+                A_task[sw, :nv] = Jf[i, self._lin_ang]
+                b_task[sw.start:sw.start + 3] = a_lin - bi[3:]
+                b_task[sw.start + 3:sw.stop] = a_ang - bi[:3]
+                w_task[sw] = self._w_swing
+        # centroidal tasks; Hdot_cmd = Hdot_des + k (H_des - H) tracks the planned momentum
+        b_task[r_lin] = com_acc_des + P.kp_com * (com_des - c) + P.kd_com * (com_vel_des - cd) \
+            - self._g
+        b_task[r_h] = hdot_des + P.k_ang_momentum * (h_des - L)
+        # upright pelvis and torso (a floating-base pelvis: angular velocity v[0:3], no
+        # bias, its rows of A_task the constant [I 0])
+        e_rot = kb["e_rot"]
+        if self._pelvis_is_base:
+            b_task[r_pel] = P.kp_pelvis * e_rot[2] - P.kd_pelvis * v[:3]
+        else:
+            Jw = kb["Jw_o"][0]
+            A_task[r_pel, :nv] = Jw
+            b_task[r_pel] = P.kp_pelvis * e_rot[2] - P.kd_pelvis * (Jw @ v) - kb["bias_o"][0]
+        Jw = kb["Jw_o"][1]
+        A_task[r_tor, :nv] = Jw
+        b_task[r_tor] = P.kp_torso * e_rot[3] - P.kd_torso * (Jw @ v) - kb["bias_o"][1]
+        ix = self._ix
+        b_task[r_pos] = P.kp_posture * (q_ref - q[ix["q_act"]]) - P.kd_posture * v[ix["v_act"]]
+        # Q = 2 A^T W A + 2 diag(reg) + 2 w_tau (S A_dyn)^T (S A_dyn) = G^T G + 2 diag(reg),
+        # lin = -2 A^T W b + 2 w_tau (S A_dyn)^T S h, with G the rows of A and S A_dyn
+        # scaled by sqrt(2 w)
+        nt = A_task.shape[0]
+        sw = self._sqrt_w
+        np.sqrt(2.0 * w_task, out=sw[:nt])
+        bs = self._b_stack
+        np.negative(h, out=bs[nt:])
+        G = self._G
+        np.multiply(self._stack, sw[:, None], out=G)
+        Q = kb["Q"]
+        np.matmul(G.T, G, out=Q)
+        Q.ravel()[::Q.shape[0] + 1] += self._reg
+        lin = kb["lin"]
+        np.matmul(G.T, sw * bs, out=lin)
+        np.negative(lin, out=lin)
+        SA = A_dyn[ix["v_act"]]
+        Sh = h[ix["v_act"]]
         # base dynamics and torque limits
-        A[self._r_base] = A_dyn[self._base_rows]
-        l[self._r_base] = u[self._r_base] = -h[self._base_rows]
-        tr = self._tau_rows
+        br = ix["base_rows"]
+        A[self._r_base] = A_dyn[br]
+        lu[:, self._r_base] = -h[br]
+        tr = ix["tau_rows"]
         A[self._r_tau] = SA[tr]
-        l[self._r_tau] = -self._effort[tr] - Sh[tr]
-        u[self._r_tau] = self._effort[tr] - Sh[tr]
+        lu[:, self._r_tau] = self._effort_lohi - Sh[tr]
         # swing-leg joint limits: the acceleration that stops at the limit within T
-        # (a joint the QP drives into its stop no longer moves as planned: the straight
-        # trailing knee kept the swing foot on the ground)
+        # (a joint the QP drives into its stop no longer moves as planned)
         T = P.joint_limit_horizon
         if T > 0.0:
-            qj, vj = q[self._lim_q], v[self._lim_v]
-            l[self._r_lim] = 2.0 * (self._q_lo - qj - T * vj) / (T * T)
-            u[self._r_lim] = 2.0 * (self._q_hi - qj - T * vj) / (T * T)
+            qj, vj = q[ix["lim_q"]], v[ix["lim_v"]]
+            lu[:, self._r_lim] = 2.0 * (self._q_lohi - qj - T * vj) / (T * T)
         nl = self._n_leg
         if not T > 0.0 and self._all_limits:
-            l[self._r_lim], u[self._r_lim] = -np.inf, np.inf
+            lu[:, self._r_lim] = _NO_BOUNDS
         for i in range(N_FEET):
             if (stance[i] and not self._all_limits) or not T > 0.0:
                 # (the OSQP problems hold the swing leg's rows only)
                 rl = slice(self._r_lim.start + nl * i, self._r_lim.start + nl * i + nl)
-                l[rl], u[rl] = -np.inf, np.inf
+                lu[:, rl] = _NO_BOUNDS
             elif not stance[i] and P.swing_knee_min > 0.0 and swing_target[6 * i + 5] > 0.0:
                 # the foot is to rise: the knee's limit on the straight side is the bend
                 j, Tk = self._knee[i], P.swing_knee_horizon
@@ -571,20 +664,12 @@ class WholeBodyController(LeafSystem):
                     hi = 2.0 * (min(self._q_hi[j], -P.swing_knee_min) - qj[j] - Tk * vj[j]) \
                         / (Tk * Tk)
                     u[r] = max(min(u[r], hi), l[r])
-
-        mode = (bool(stance[0]), bool(stance[1]))
-        if self._osqp is not None:
-            sol, iters, warm = self._solve_osqp(Q, lin, A, l, u, mode, warm)
-        else:
-            sol, iters, warm = self._solve_drake(Q, lin, A, l, u, warm)
-        if sol is None or not np.isfinite(sol).all():
-            out = self._fallback(q, v, t0, c0, warm)
-            out.iterations = iters
-            return out
-        warm.x = sol
-        tau = np.minimum(np.maximum(SA @ sol + Sh, self._neg_effort), self._effort)
-        return WbcSolution(True, tau, sol[nv:], sol[:nv], time.perf_counter() - t0,
-                           time.thread_time() - c0, iters, warm)
+        if md is not None:      # the contact mode's reduced problem, scaled variables
+            ri = md["ri"]
+            np.multiply(Q.ravel()[md["P_flat"]], md["dPP"], out=md["Px"])
+            np.multiply(A.ravel()[md["A_flat"]], md["dA"], out=md["Ax"])
+            np.multiply(lin[md["vi"]], md["d"], out=md["q"])
+            np.clip(lu[:, ri], -_OSQP_INF, _OSQP_INF, out=md["lu"])
 
     def _solve_drake(self, Q, lin, A, l, u, warm):
         """Drake's OsqpSolver on the full problem, from the last solution (it sets
@@ -623,9 +708,16 @@ class WholeBodyController(LeafSystem):
             k += n
         self._rows = rows
         r_lin, r_h, r_sw, r_pel, r_tor, r_pos = rows
-        self._A_task = np.zeros((k, ny))
-        self._b_task = np.zeros(k)
+        # the task rows and the dynamics rows [M, -Jc^T] in one array: with the rows
+        # scaled by the square roots of their weights, G, the cost is G^T G
+        self._stack = np.zeros((k + nv, ny))
+        self._G = np.zeros((k + nv, ny))
+        self._A_task, self._A_dyn = self._stack[:k], self._stack[k:]
+        self._b_stack = np.zeros(k + nv)
+        self._b_task = self._b_stack[:k]
         self._w_task = np.zeros(k)
+        self._sqrt_w = np.zeros(k + nv)
+        self._sqrt_w[k + self._v_act] = math.sqrt(2.0 * P.w_tau)
         self._A_lin_f = np.tile(np.eye(3), (1, NF // 3)) / self._mass
         # constant task rows and weights
         self._A_task[r_lin, nv:] = self._A_lin_f
@@ -635,21 +727,9 @@ class WholeBodyController(LeafSystem):
         self._w_task[r_tor] = P.w_torso
         self._A_task[r_pos.start + np.arange(nu), self._v_act] = 1.0
         self._w_task[r_pos] = P.w_posture
-        self._w_swing = np.array([P.w_swing_pos] * 3 + [P.w_swing_rot] * 3)
-        self._diag = np.arange(ny)
         self._reg = 2.0 * np.concatenate([np.full(nv, P.w_vdot), np.full(NF, P.w_force)])
-        self._A_dyn = np.zeros((nv, ny))
         self._R_head = RotationMatrix.MakeZRotation(P.heading).matrix()
         self._zero3 = np.zeros(3)
-        # (36 x 12) map from the 4 corner offsets r (4 x 3, row-major) to the (3 x 12)
-        # block [skew(r_0) .. skew(r_3)] of the angular-momentum-rate row
-        K = np.zeros((3, 12, 12))
-        for k in range(N_CORNERS):
-            for a in range(3):
-                e = np.zeros(3)
-                e[a] = 1.0
-                K[:, 3 * k:3 * k + 3, 3 * k + a] = _skew(e)
-        self._K_cross = K.reshape(36, 12)
         # is the pelvis the floating base with v[0:3] its world angular velocity?
         tmp = self._plant.CreateDefaultContext()
         rng = np.random.default_rng(0)
@@ -665,7 +745,33 @@ class WholeBodyController(LeafSystem):
         lo = np.tile([-P.max_normal_force, -P.max_normal_force, P.min_normal_force], N_CORNERS)
         hi = np.full(12, P.max_normal_force)
         self._f_lo, self._f_hi = lo, hi
+        self._f_lohi = np.array([lo, hi])
+        self._effort_tr = self._effort[self._tau_rows]
+        self._effort_lohi = np.array([-self._effort_tr, self._effort_tr])
+        self._q_lohi = np.array([self._q_lo, self._q_hi])
+        self._ix = {name: _index(getattr(self, "_" + name)) for name in
+                    ("q_act", "v_act", "base_rows", "tau_rows", "lim_q", "lim_v")}
+        self._w_swing = np.array([P.w_swing_pos] * 3 + [P.w_swing_rot] * 3)
+        self._lin_ang = np.array([3, 4, 5, 0, 1, 2])
+        # (36 x 12) map from the 4 corner offsets r (4 x 3, row-major) to the (3 x 12)
+        # block [skew(r_0) .. skew(r_3)] of the angular-momentum-rate row
+        K = np.zeros((3, 12, 12))
+        for k in range(N_CORNERS):
+            for a in range(3):
+                e = np.zeros(3)
+                e[a] = 1.0
+                K[:, 3 * k:3 * k + 3, 3 * k + a] = np.cross(e, np.eye(3), axisb=0, axisc=0)
+        self._K_cross = K.reshape(36, 12)
         self._prog = None
+        # what the plant computes at a state (per foot: the sole's spatial Jacobian and
+        # bias acceleration, the corners' Jacobian and positions, the sole position; the
+        # orientation errors of the feet, pelvis and torso; the pelvis' and the torso's
+        # angular Jacobians and bias accelerations), and the cost
+        self._kbuf = dict(Jf=np.zeros((N_FEET, 6, nv)), bias=np.zeros((N_FEET, 6)),
+                          Jc=np.zeros((N_FEET, 12, nv)), pc=np.zeros((N_FEET, 3, N_CORNERS)),
+                          Xp=np.zeros((N_FEET, 3)), e_rot=np.zeros((4, 3)),
+                          Jw_o=np.zeros((2, 3, nv)), bias_o=np.zeros((2, 3)),
+                          Q=np.zeros((ny, ny)), lin=np.zeros(ny))
 
     def _setup_osqp(self):
         """Persistent OSQP problems with fixed sparsity patterns (``osqp`` package):
@@ -745,9 +851,14 @@ class WholeBodyController(LeafSystem):
         assert np.array_equal(Pm.indices, pr) and np.array_equal(Am.indices, rows)
         d = self._dscale[vi]
         ny = self._ny
-        md = dict(vi=vi, ri=ri, d=d, Pm=Pm, Am=Am,
-                  P_flat=vi[pr] * ny + vi[pc], A_flat=ri[rows] * ny + vi[cols],
-                  dPP=d[pr] * d[pc], dA=d[cols])
+        P_flat, A_flat = vi[pr] * ny + vi[pc], ri[rows] * ny + vi[cols]
+        # index and scale arrays, and the values of the reduced problem (Px, Ax, q, l, u,
+        # written by _assemble)
+        md = dict(k=_mode_index(mode), rho_adapted=False, vi=vi, ri=ri, d=d, Pm=Pm, Am=Am,
+                  P_flat=P_flat, A_flat=A_flat, dPP=d[pr] * d[pc], dA=d[cols],
+                  Px=np.zeros(len(P_flat)), Ax=np.zeros(len(A_flat)), q=np.zeros(n),
+                  lu=np.zeros((2, m)))
+        md["l"], md["u"] = md["lu"]
         self._modes[mode] = md
         return md
 
@@ -772,17 +883,13 @@ class WholeBodyController(LeafSystem):
         # adapted rho
         return solver._solver
 
-    def _solve_osqp(self, Q, lin, A, l, u, mode, warm):
-        """Solve the reduced problem of ``mode`` from ``warm``. Returns (solution
-        [vdot, f] or None, iterations, the warm start after the solve)."""
-        md = self._mode(mode)
-        k = _mode_index(mode)
+    def _solve_osqp(self, md, mode, warm):
+        """Solve the reduced problem of ``mode`` (its values, ``md``'s Px, Ax, q, l, u,
+        written by :meth:`_assemble`) from ``warm``. Returns (solution [vdot, f] or None,
+        iterations, the warm start after the solve)."""
+        k = md["k"]
         vi, ri, d = md["vi"], md["ri"], md["d"]
-        Px = Q.ravel()[md["P_flat"]] * md["dPP"]
-        Ax = A.ravel()[md["A_flat"]] * md["dA"]
-        q = lin[vi] * d
-        l = np.maximum(l[ri], -_OSQP_INF)
-        u = np.minimum(u[ri], _OSQP_INF)
+        Px, Ax, q, l, u = md["Px"], md["Ax"], md["q"], md["l"], md["u"]
         rho = float(self._p.rho)
         ext = self._osqp.get(mode)
         if ext is None or self._p.scaling > 0:
@@ -790,24 +897,29 @@ class WholeBodyController(LeafSystem):
             # cost vector: a kept problem would carry its history, so it is set up anew)
             ext = self._osqp[mode] = self._osqp_setup(md, Px, Ax, q, l, u, rho)
         else:
-            if ext.get_settings().rho != rho:    # the last solve adapted it
+            if md["rho_adapted"]:    # the last solve adapted it
                 ext.update_rho(rho)
             ext.update_data_vec(q=q, l=l, u=u)
             ext.update_data_mat(P_x=Px, P_i=None, A_x=Ax, A_i=None)
         ext.warm_start(warm.x[vi] / d, warm.dual[k, ri])
         ext.solve()
         info = ext.info
+        # (OSQP adapts rho only by a factor of at least adaptive_rho_tolerance: a solve
+        # with a rho update ends with another rho than it started with)
+        md["rho_adapted"] = info.rho_updates > 0
+        iters = info.iter
         out = warm.copy()
         out.dual[k] = 0.0
-        x, dual = np.asarray(ext.solution.x), np.asarray(ext.solution.y)
+        sol = ext.solution
+        x, dual = sol.x, sol.y
         if info.status_val != self._osqp_ok or not (np.isfinite(x).all()
                                                     and np.isfinite(dual).all()):
             # a failed solve's iterates are no start: this mode's dual restarts at zero
-            return None, int(info.iter), out
+            return None, iters, out
         out.dual[k, ri] = dual
         y = np.zeros(self._ny)
         y[vi] = x * d
-        return y, int(info.iter), out
+        return y, iters, out
 
     # ------------------------------------------------------------ system
     def _discrete_update(self, context, discrete_state):
@@ -817,7 +929,9 @@ class WholeBodyController(LeafSystem):
                          self._hdot_port.Eval(context), self._sched_port.Eval(context),
                          self._swing_port.Eval(context),
                          self._h_port.Eval(context) if self._h_port.HasValue(context)
-                         else None, warm=self.warm_start(context))
+                         else None, warm=self.warm_start(context),
+                         patches=self._patch_port.Eval(context)
+                         if self._patch_port.HasValue(context) else None)
         if not sol.ok:
             failures += 1.0
         out = np.concatenate([sol.tau, sol.forces,
