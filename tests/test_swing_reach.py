@@ -10,8 +10,8 @@ from drake_dcm.config.load import load_scenario, validate
 from drake_dcm.model.gait import FootstepPlan
 from drake_dcm.model.height import smoothstep5
 from drake_dcm.model.swing_reach import (ACC_PEAK, VEL_PEAK, SwingLimits, SwingState,
-                                         evaluate, previous_same_side, reach_interval,
-                                         rest_reach)
+                                         clip_to_reach, evaluate, previous_same_side,
+                                         reach_interval, rest_reach, within_reach)
 
 LIMITS = SwingLimits(3.0, 30.0)
 
@@ -62,6 +62,36 @@ def test_reach_interval_is_tight():
     # and it shrinks to the landing as the swing ends
     widths = [np.ptp(reach_interval(x, v, a, TT, LIMITS), axis=0).max() for TT in (0.2, 0.05, 0.01)]
     assert widths[0] > widths[1] > widths[2] and widths[2] < 2e-3
+
+
+def test_within_reach_is_sufficient_and_not_idle():
+    """Where within_reach says yes, clipping to reach_interval leaves the footstep exactly
+    as it is, also just inside the interval's ends; it says yes for most footsteps well
+    inside and no beyond the interval."""
+    rng = np.random.default_rng(3)
+    inside = said = 0
+    for limits in (LIMITS, SwingLimits(0.0, 30.0), SwingLimits(3.0, 0.0), SwingLimits(0.5, 2.0)):
+        for _ in range(1500):
+            scale = rng.choice([0.01, 0.1, 1.0])
+            x0, v0 = rng.normal(size=2), rng.normal(size=2) * scale
+            a0 = rng.normal(size=2) * 10 * scale
+            T = float(rng.choice([rng.uniform(0.001, 0.8), rng.uniform(0.0, 0.01)]))
+            lo, hi = reach_interval(x0, v0, a0, T, limits)
+            if not np.all(lo < hi):
+                continue
+            for f in (0.0, 1e-12, 1e-9, 1e-6, 0.01, 0.5, -1e-6, -0.01):
+                p = np.where(rng.random(2) < 0.5, lo + f * (hi - lo), hi - f * (hi - lo))
+                yes = within_reach(x0, v0, a0, p, T, limits)
+                if yes:
+                    assert np.array_equal(clip_to_reach(p, lo, hi), p)
+                if f == 0.5:
+                    inside += 1
+                    said += yes
+    assert said > 0.8 * inside
+    assert within_reach([0, 0], [0, 0], [0, 0], [0.5 * rest_reach(0.6, LIMITS), 0.0], 0.6, LIMITS)
+    assert not within_reach([0, 0], [0, 0], [0, 0], [1.1 * rest_reach(0.6, LIMITS), 0.0], 0.6,
+                            LIMITS)
+    assert not within_reach([0, 0], [0, 0], [0, 0], [0.0, 0.0], 0.0, LIMITS)
 
 
 def test_no_limits_no_bound():

@@ -47,7 +47,8 @@ from pydrake.systems.framework import LeafSystem, ValueProducer
 
 from drake_dcm.model.gait import FootstepPlan
 from drake_dcm.model.height import smoothstep5
-from drake_dcm.model.swing_reach import SwingState, clip_to_reach, evaluate, reach_interval
+from drake_dcm.model.swing_reach import (SwingState, clip_to_reach, evaluate, reach_interval,
+                                         within_reach)
 
 
 # the swing phase of the apex: where s^2 (1 - s)^3 is largest (2/5), a property of the
@@ -208,7 +209,9 @@ class SwingFootTrajectory(LeafSystem):
         keeps that path.
 
     The terrain paths of the footsteps (:func:`terrain_profile`, from the plan) are a
-    cache derived from the plan.
+    cache derived from the plan. The reach of the latched swing state and the path from
+    it at the context's time are cache entries of the context, computed once for the
+    target output and the latch at the same time.
     """
 
     def __init__(self, plan: FootstepPlan, ground: float = 0.0, apex: float = 0.06,
@@ -236,6 +239,21 @@ class SwingFootTrajectory(LeafSystem):
             "stance positions", ValueProducer(
                 allocate=lambda: AbstractValue.Make(()),
                 calc=lambda c, v: v.set_value(self._calc_stance(c, c.get_time()))))
+        # the reach of the latched swing state: the same for the target output and the
+        # next latch, which both clip the footstep to it
+        self._reach = self.DeclareCacheEntry(
+            "swing reach", ValueProducer(
+                allocate=lambda: AbstractValue.Make(()),
+                calc=lambda c, v: v.set_value(self._calc_reach(c))),
+            prerequisites_of_calc={self.discrete_state_ticket(self._xd)})
+        # the path from the latched swing state to the MPC's footstep at the context's
+        # time: what the target output gives and the next latch keeps
+        self._path = self.DeclareCacheEntry(
+            "swing path", ValueProducer(
+                allocate=lambda: AbstractValue.Make(()),
+                calc=lambda c, v: v.set_value(self._calc_path(c))),
+            prerequisites_of_calc={self.discrete_state_ticket(self._xd), self.time_ticket(),
+                                   self.input_port_ticket(self._steps_port.get_index())})
         self.DeclareVectorOutputPort("swing_foot_target", 12, self._calc_target,
                                      prerequisites_of_calc={self.all_sources_ticket()})
         self.DeclareVectorOutputPort("contact_schedule", 2, self._calc_schedule,
@@ -320,11 +338,44 @@ class SwingFootTrajectory(LeafSystem):
         return SwingState(int(z[9]), float(z[10]), np.array(z[11:13]), np.array(z[13:15]),
                           np.array(z[15:17]))
 
-    def _reached(self, sw, p):
-        """p (2,) within the reach of the swing state sw."""
-        lo, hi = reach_interval(sw.x, sw.v, sw.a, self.plan.touchdown[sw.step] - sw.t,
-                                self.limits)
+    def _calc_reach(self, context):
+        """(lo, hi) of the latched swing state's reach; () while no swing is under way."""
+        sw = self._swing_state(context)
+        if sw.step < 0:
+            return ()
+        return reach_interval(sw.x, sw.v, sw.a, self.plan.touchdown[sw.step] - sw.t,
+                              self.limits)
+
+    def _reached(self, context, sw, p):
+        """p (2,) within the reach of the latched swing state sw (the context's, of the
+        step under way); the reach itself only where p may be outside it."""
+        if within_reach(sw.x, sw.v, sw.a, p, self.plan.touchdown[sw.step] - sw.t, self.limits):
+            return np.array(p[:2], dtype=float)
+        lo, hi = self._reach.Eval(context)
         return clip_to_reach(p, lo, hi)
+
+    def _calc_path(self, context):
+        """(the footstep (2,) of the step under way, position, velocity and acceleration
+        at the context's time along the path to it from the latched swing state); ()
+        without a swing under way since before that time."""
+        sw = self._swing_state(context)
+        t = context.get_time()
+        if sw.step < 0 or not t > sw.t:
+            return ()
+        p = np.array(self._steps_port.Eval(context)[3 * sw.step:3 * sw.step + 2])
+        if not np.all(np.isfinite(p)):
+            return ()
+        return (p, *evaluate(sw.x, sw.v, sw.a, self._reached(context, sw, p),
+                             self.plan.touchdown[sw.step] - sw.t, t - sw.t))
+
+    def _path_to(self, context, sw, p, t):
+        """Position, velocity and acceleration at t (the context's) along the path from
+        the latched swing state sw to p (2,) clipped to its reach."""
+        path = self._path.Eval(context)
+        if path and np.array_equal(path[0], p):
+            return path[1:]
+        return evaluate(sw.x, sw.v, sw.a, self._reached(context, sw, p),
+                        self.plan.touchdown[sw.step] - sw.t, t - sw.t)
 
     def _swing_latch(self, context, t, ph, lift):
         """The swing target's horizontal state at t (8): at rest at the lift-off
@@ -342,7 +393,7 @@ class SwingFootTrajectory(LeafSystem):
             fh = self._footholds(context)
             p = self._end_point(context, fh, j, self._phase_s(ph, sw.t))
             if np.all(np.isfinite(p[:2])):
-                sw = sw.advance(self._reached(sw, p[:2]), self.plan.touchdown[j], t)
+                sw = SwingState(j, float(t), *self._path_to(context, sw, p[:2], t))
         return np.concatenate([[float(sw.step), sw.t], sw.x, sw.v, sw.a])
 
     @staticmethod
@@ -372,8 +423,7 @@ class SwingFootTrajectory(LeafSystem):
                 sw = self._swing_state(context) if self.limits is not None else None
                 if sw is not None and sw.step == j and np.all(np.isfinite(p1[:2])):
                     # the horizontal path: re-planned from the latched state
-                    x, v, _ = evaluate(sw.x, sw.v, sw.a, self._reached(sw, p1[:2]),
-                                       self.plan.touchdown[j] - sw.t, t - sw.t)
+                    x, v, _ = self._path_to(context, sw, p1[:2], t)
                     pos[:2], vel[:2] = x, v
             out[6 * i:6 * i + 3], out[6 * i + 3:6 * i + 6] = pos, vel
         if not np.isfinite(out).all():     # never let a NaN out: hold the latched feet
