@@ -220,8 +220,14 @@ def swing_reach_along(s, plan, j: int, t: float, stance, d) -> dict:
     x, v, a = evaluate(p0, np.zeros(2), np.zeros(2), plan.nominal[2 + j], plan.ssp,
                        t - plan.liftoff[j])
     lo, hi = reach_interval(x, v, a, plan.touchdown[j] - t, limits)
-    ends = sorted(float((np.asarray(e) - stance) @ d) for e in (lo, hi))
-    return dict(first_step_reach=(ends[0], ends[1]), swing_reach=rest_reach(plan.ssp, limits))
+    return dict(first_step_reach=_along(lo, hi, stance, d),
+                swing_reach=rest_reach(plan.ssp, limits))
+
+
+def _along(lo, hi, origin, d) -> tuple[float, float]:
+    """The interval [lo, hi] (two corners) as seen along ``d`` from ``origin``."""
+    a, b = (float((np.asarray(e) - origin) @ d) for e in (lo, hi))
+    return min(a, b), max(a, b)
 
 
 def terrain_bounds(plan, stance: int, j: int, d):
@@ -233,18 +239,14 @@ def terrain_bounds(plan, stance: int, j: int, d):
         return None, None
     from drake_dcm.model.terrain import support_rectangle
     st = plan.nominal[stance]
-
-    def along(lo, hi):
-        a, b = float((np.asarray(lo) - st) @ d), float((np.asarray(hi) - st) @ d)
-        return min(a, b), max(a, b)
     regions = []
     for k in range(j, plan.n_steps):
         lo, hi = plan.regions[2 + k]
-        regions.append(along(lo, hi) if np.all(np.isfinite([lo, hi])) else None)
+        regions.append(_along(lo, hi, st, d) if np.all(np.isfinite([lo, hi])) else None)
     edges = []
     for f in [stance] + list(range(2 + j, 2 + plan.n_steps)):
         sf = plan.surfaces[f]
-        edges.append(along(*support_rectangle(sf, plan.support_margin))[1]
+        edges.append(_along(*support_rectangle(sf, plan.support_margin), st, d)[1]
                      if sf is not None and sf.bounded else math.inf)
     return regions, edges
 

@@ -22,7 +22,7 @@ from drake_dcm.model.gait import FootstepPlan
 from drake_dcm.model.height import HeightPlan
 from drake_dcm.mpc.sparse_qp import MpcSolution, SparseDcmMpc
 from drake_dcm.mpc.problem import ProblemBuilder, SwingReach
-from drake_dcm.model.swing_reach import SwingLimits, SwingState
+from drake_dcm.model.swing_reach import SwingLimits, SwingState, clip_to_reach
 from drake_dcm.mpc.warm_start import SolverState
 from drake_dcm.config.scenario import Scenario
 
@@ -226,7 +226,7 @@ class MpcTick:
             # the command meets the reach exactly (the solver meets its bound to its
             # tolerance, and a held command to the reach's sampling)
             j = 2 + int(d.slot_step[0])
-            p = np.minimum(np.maximum(footholds[j], box[0]), box[1])
+            p = clip_to_reach(footholds[j], *box)
             if not np.array_equal(p, footholds[j]):
                 footholds = footholds.copy()
                 footholds[j] = p
