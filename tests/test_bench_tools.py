@@ -138,3 +138,21 @@ def test_bench_options_refuse_bad_input_before_any_work(tmp_path):
     bad = tmp_path / "bad.npz"
     np.savez(bad, t=np.zeros(3))
     assert main(["bench", "--controller", "--states", str(bad)]) == 2
+
+
+def test_timing_bench_replays_both_modes_over_the_same_ticks():
+    from drake_dcm.apps import bench, bench_timing
+    s = load_scenario("paper_comparison")
+    s.push.force = [700.0, 0.0]            # a push the timing answers (it searches)
+    rows = bench_timing.run(s, [40], 120, bench.configure)
+    r = rows[0]
+    assert r["N"] == 40 and r["ticks"] == 120
+    assert 0 < r["searched_ticks"] < 120 and r["searched_us"]["median"] > 0
+    assert r["fixed_us"]["median"] > 0 and r["timed_us"]["median"] > 0
+
+
+def test_timing_bench_refuses_a_mode_without_steps(capsys):
+    from drake_dcm.apps.cli import main
+    assert main(["bench", "--timing", "--set", "mpc.mode=cop+cmp"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and err[0].startswith("drake-dcm: error: mpc.mode:")

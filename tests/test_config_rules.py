@@ -45,6 +45,8 @@ BROKEN = [
     ("mpc: {step_limits: {min_width: 0.40, max_width: 0.40}}\n", "mpc.step_limits.min_width"),
     ("mpc: {step_limits: {min_width: 0.45, max_width: 0.40}}\n", "mpc.step_limits.min_width"),
     ("humanoid: {wbc_period: 0.0025}\n", "humanoid.wbc_period"),
+    ("mpc: {timing: {min_swing: 0.5, max_swing: 0.4}}\n", "mpc.timing.min_swing"),
+    ("mpc: {timing: {min_dsp: 0.3, max_dsp: 0.2}}\n", "mpc.timing.min_dsp"),
 ]
 
 
@@ -65,6 +67,7 @@ KEPT = [
     "mpc: {period: 0.03}\nsim: {plant_period: 0.003}\nhumanoid: {wbc_period: 0.003}\n",
     "mpc: {step_limits: {min_width: 0.39, max_width: 0.40}}\n",
     "humanoid: {wbc_period: 0.003}\n",
+    "mpc: {mode: cop+steps+cmp+timing, timing: {min_swing: 0.4, max_swing: 0.4}}\n",
 ]
 
 

@@ -171,3 +171,20 @@ def test_robot_joint_names_are_the_model_joints():
     robot.add_to(p)
     p.Finalize()
     assert JointMap(p).names == tuple(robot.joint_names)
+
+
+def test_step_timing_over_lcm():
+    """The timing mode over the LCM link: a 450 N forward push, which the humanoid's
+    fixed-timing mode does not recover (tests/test_timing_humanoid.py), is recovered, and
+    the controller lands the first footstep earlier than planned."""
+    s = _short()
+    s.mpc.mode = "cop+steps+cmp+timing"
+    s.push.force = [450.0, 0.0]
+    s_run, plan = _plan(s)
+    rob, ctl = run_lockstep(s, plan.duration + s_run.sim.settle_time)
+    assert rob.fell_at is None
+    assert ctl.counters()["watchdog_trips"] == 0
+    mpc = ctl.parts["controller"]
+    st = mpc.mpc_state(mpc.GetMyContextFromRoot(ctl.root))
+    n = plan.n_steps
+    assert st.searches > 0 and st.timing[n] < plan.touchdown[0] - 0.05

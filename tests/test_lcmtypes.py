@@ -78,8 +78,11 @@ def test_controller_status_2d_footsteps_round_trip():
     m.num_footsteps = 3
     m.footsteps = [[0.0, 0.1, 0.0], [0.3, -0.1, 0.0], [0.6, 0.1, 0.05]]
     m.dcm, m.watchdog_state, m.rejected_nan = [0.1, 0.0, 0.8], 1, 7
+    m.liftoff, m.touchdown, m.next_touchdown = [1.0, 1.7, 2.5], [1.5, 2.3, 3.1], 1.5
     d = controller_status_t.decode(m.encode())
     assert [list(s) for s in d.footsteps] == m.footsteps
+    assert (list(d.liftoff), list(d.touchdown), d.next_touchdown) == \
+        (m.liftoff, m.touchdown, 1.5)
     assert d.watchdog_state == 1 and d.rejected_nan == 7 and list(d.dcm) == m.dcm
 
 

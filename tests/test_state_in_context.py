@@ -36,16 +36,17 @@ def _branch_matches(diagram, ports, prepare, t_branch, t_end):
     return original, _state(ports, sim2.get_context())
 
 
-@pytest.mark.parametrize("mode", ["cop+cmp", "cop+steps+cmp"])
+@pytest.mark.parametrize("mode", ["cop+cmp", "cop+steps+cmp", "cop+steps+cmp+timing"])
 def test_lipm_loop_branches_from_a_cloned_context(mode):
     s = load_scenario("paper_comparison")
     s.mpc.mode = mode
     s.mpc.horizon_samples = 50
-    s.push.force = [300.0, 0.0]
+    s.push.force = [300.0 if "timing" not in mode else 600.0, 0.0]
     diagram, parts = build_lipm(s, log=False)
     mpc, plant = parts["controller"], parts["plant"]
     ports = [plant.GetOutputPort(n) for n in ("com_state", "cop", "cmp", "angular_momentum", "feet")]
-    ports += [mpc.GetOutputPort(n) for n in ("desired_cop", "desired_hdot", "desired_h", "footsteps")]
+    ports += [mpc.GetOutputPort(n) for n in ("desired_cop", "desired_hdot", "desired_h", "footsteps",
+                                             "timing")]
     original, branch = _branch_matches(diagram, ports, lambda ctx: None, 1.15, 1.6)
     np.testing.assert_array_equal(branch, original)
 

@@ -1,6 +1,7 @@
 """`drake-dcm bench` (MPC tick timing; ``--controller``: the whole controller,
 :mod:`drake_dcm.apps.bench_controller`; ``--lcm``: the LCM stacks,
-:mod:`drake_dcm.apps.bench_lcm`).
+:mod:`drake_dcm.apps.bench_lcm`; ``--timing``: the tick with step timing,
+:mod:`drake_dcm.apps.bench_timing`).
 
 1. Records a closed-loop sequence of (t, com_state) at the MPC tick times from a
    LIPM simulation of the scenario (with its push).
@@ -72,6 +73,9 @@ def add_parser(sub):
     p.add_argument("--states", help="--controller: the humanoid states to replay (a "
                                     "`simulate --model humanoid --log` file; default: "
                                     "recorded first)")
+    p.add_argument("--timing", action="store_true",
+                   help="the MPC tick with step timing (the scenario's mode + timing) against "
+                        "the tick with the plan's timing, over the same recorded ticks")
     p.add_argument("--lcm", action="store_true",
                    help="the LCM stacks between two processes: round trips per second, "
                         "CPU per message, latency")
@@ -254,6 +258,13 @@ def cmd_bench(args):
     if args.ticks <= 0:
         raise UserError(f"--ticks: expected a positive integer, got {args.ticks}")
     s = scenario_with_overrides(args)
+    if args.timing:
+        from drake_dcm.apps import bench_timing
+        rows = bench_timing.run(s, horizons, args.ticks, configure)
+        if args.json:
+            with open(args.json, "w") as fh:
+                json.dump(dict(scenario=s.name, timing=rows), fh, indent=2)
+        return 0
     if args.robot:
         from drake_dcm.apps.common import check_humanoid_height
         check_humanoid_height(s)

@@ -119,6 +119,8 @@ def log_from_messages(states, statuses, scenario) -> tuple[dict, object]:
         footsteps_planned=planned, footsteps_final=final, mpc_t=ts,
         mpc_solve_s=np.array([m.mpc_solve_time for m in st], float),
         watchdog_state=np.array([m.watchdog_state for m in st], float))
+    if st and plan.n_steps:       # the MPC's timeline per status message
+        log["mpc_timing"] = np.array([list(m.liftoff) + list(m.touchdown) for m in st], float)
     return log, plan
 
 

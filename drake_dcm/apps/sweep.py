@@ -174,7 +174,37 @@ def nominal_dcm(plan, height, t: float, dt: float = 1e-3) -> np.ndarray:
 
 
 def capturability_limit(s, case: Case) -> float | None:
-    """The analytic max push for the case's parameters, or None outside single support."""
+    """The analytic max push for the case's parameters, or None outside single support.
+    Modes with ``timing`` choose the step timing (:func:`capturability_timed`), the others
+    keep the plan's."""
+    if "timing" in case.mode:
+        timed = capturability_timed(s, case)
+        return None if timed is None else timed.f_max
+    problem = _yardstick_problem(s, case)
+    if problem is None:
+        return None
+    p, n_steps, args, _ = problem
+    return cap.max_push(p, case.direction, n_steps, "cmp" in case.mode, **args)
+
+
+def capturability_timed(s, case: Case):
+    """:func:`~drake_dcm.model.capturability.max_push_timed` for the case, the timing
+    within ``s.mpc.timing``'s bounds and the reach following it (:func:`swing_reach_rule`):
+    a TimedPush (F_max and its timeline), or None outside single support."""
+    problem = _yardstick_problem(s, case)
+    if problem is None:
+        return None
+    p, n_steps, args, rule = problem
+    first, later = rule or (None, None)
+    t = s.mpc.timing
+    bounds = cap.TimingBounds(t.min_swing, t.max_swing, t.min_dsp, t.max_dsp)
+    return cap.max_push_timed(p, case.direction, n_steps, "cmp" in case.mode, bounds,
+                              first_reach_of_t1=first, swing_reach_of_ssp=later, **args)
+
+
+def _yardstick_problem(s, case: Case):
+    """(params on the plan's timing, step count, the other max_push arguments, the
+    swing-reach rule) of the case, or None outside single support."""
     from drake_dcm.model.gait import FootstepPlan
     from drake_dcm.model.height import HeightPlan
     plan = FootstepPlan.from_scenario(s)
@@ -185,7 +215,7 @@ def capturability_limit(s, case: Case) -> float | None:
     j = phase.step
     stance = plan.nominal[phase.support[0]]
     d = np.array(DIRECTIONS[case.direction])
-    xi0 = float((nominal_dcm(plan, height, case.start) - stance) @ d)
+    rule = swing_reach_rule(s, plan, j, case.start, stance, d)
     sl = s.mpc.step_limits
     p = cap.CapturabilityParams(
         mass=s.robot.mass, dz=float(height.z(case.start) - height.ground_at(case.start)),
@@ -194,34 +224,47 @@ def capturability_limit(s, case: Case) -> float | None:
         min_width=sl.min_width, max_width=sl.max_width, ssp=plan.ssp, dsp=plan.middle_dsp,
         t_into_ssp=case.start - plan.liftoff[j], push_duration=s.push.duration,
         hdot_max=s.robot.hdot_max, h_max=s.robot.h_max,
-        **swing_reach_along(s, plan, j, case.start, stance, d))
-    remaining = plan.n_steps - j
+        **_on_plan_timing(rule, plan, j, case.start))
     planned = None
     if "steps" not in case.mode:
         planned = [float((plan.nominal[2 + k] - stance) @ d) for k in range(j, plan.n_steps)]
     regions, edges = terrain_bounds(plan, phase.support[0], j, d)
-    # The controller's plan fixes the step count and timing: every remaining step is taken.
-    return cap.max_push(p, case.direction, remaining, "cmp" in case.mode, xi0=xi0,
-                        swing_side=plan.sides[2 + j], planned=planned, exact=True,
-                        regions=regions, edges=edges)
+    xi0 = float((nominal_dcm(plan, height, case.start) - stance) @ d)
+    # The controller's plan fixes the step count: every remaining step is taken.
+    args = dict(xi0=xi0, swing_side=plan.sides[2 + j], planned=planned, exact=True,
+                regions=regions, edges=edges)
+    return p, plan.n_steps - j, args, rule
 
 
-def swing_reach_along(s, plan, j: int, t: float, stance, d) -> dict:
-    """The swing-reach rule along the push direction ``d`` (the capturability's
-    ``first_step_reach`` and ``swing_reach``): the interval footstep j's swing foot, on
-    its nominal path at t, can still land in, along s from the ``stance`` foot's centre,
-    and the reach of a whole swing from rest; {} without swing limits."""
+def swing_reach_rule(s, plan, j: int, t: float, stance, d):
+    """The swing-reach rule along the push direction ``d`` as functions of the timing:
+    (first, later), ``first(T)`` the interval (along s from the ``stance`` foot's centre)
+    footstep j's swing foot, on its nominal path at t, can still land in with T left, and
+    ``later(T)`` the reach of a whole swing of duration T from rest; None without swing
+    limits."""
     from drake_dcm.model.swing_reach import (SwingLimits, evaluate, previous_same_side,
                                              reach_interval, rest_reach)
     limits = SwingLimits.from_scenario(s)
     if not limits.active:
-        return {}
+        return None
     p0 = plan.nominal[previous_same_side(plan)[j]]
     x, v, a = evaluate(p0, np.zeros(2), np.zeros(2), plan.nominal[2 + j], plan.ssp,
                        t - plan.liftoff[j])
-    lo, hi = reach_interval(x, v, a, plan.touchdown[j] - t, limits)
-    return dict(first_step_reach=_along(lo, hi, stance, d),
-                swing_reach=rest_reach(plan.ssp, limits))
+
+    def first(T: float) -> tuple[float, float]:
+        return _along(*reach_interval(x, v, a, T, limits), stance, d)
+
+    return first, lambda T: rest_reach(T, limits)
+
+
+def _on_plan_timing(rule, plan, j: int, t: float) -> dict:
+    """The :func:`swing_reach_rule` ``rule`` at the plan's touchdown of footstep j and its
+    swing duration, as the capturability's ``first_step_reach`` and ``swing_reach``; {}
+    without swing limits (rule None)."""
+    if rule is None:
+        return {}
+    first, later = rule
+    return dict(first_step_reach=first(plan.touchdown[j] - t), swing_reach=later(plan.ssp))
 
 
 def _along(lo, hi, origin, d) -> tuple[float, float]:

@@ -72,6 +72,11 @@ def validate(s: Scenario) -> Scenario:
                           f"({s.sim.plant_period:g} s), got {m.period:g}")
     if not m.solver.schedule:
         raise ConfigError("mpc.solver.schedule: needs at least one phase")
+    tm = m.timing
+    for lo, hi in (("min_swing", "max_swing"), ("min_dsp", "max_dsp")):
+        if getattr(tm, lo) > getattr(tm, hi):
+            raise ConfigError(f"mpc.timing.{lo}: must be <= {hi} ({getattr(tm, hi):g}), "
+                              f"got {getattr(tm, lo):g}")
     hm = s.humanoid
     if abs(round(hm.wbc_period / s.sim.plant_period) * s.sim.plant_period - hm.wbc_period) > 1e-9:
         raise ConfigError(f"humanoid.wbc_period: must be a multiple of sim.plant_period "

@@ -14,7 +14,8 @@ from drake_dcm.config.fields import param
 from drake_dcm.config.humanoid import Humanoid
 from drake_dcm.config.lcm import LcmConfig
 
-MODES = ("cop", "cop+steps", "cop+cmp", "cop+steps+cmp")
+MODES = ("cop", "cop+steps", "cop+cmp", "cop+steps+cmp", "cop+steps+timing",
+         "cop+steps+cmp+timing")
 MAX_FOOTSTEPS = 200          # a plan longer than this is a mistake, not a walk
 
 
@@ -162,6 +163,28 @@ class Solver:
 
 
 @dc.dataclass
+class Timing:
+    """Step timing as a decision of the MPC (modes ``...+timing``, :mod:`drake_dcm.mpc.timing`):
+    the touchdown of the swing under way and the end of the double support under way move
+    within these bounds, chosen among candidate timings by the QP's cost."""
+    min_swing: float = param(0.35, "the shortest single support the leg can do", unit="s",
+                             gt=0.0, le=60.0)
+    max_swing: float = param(1.0, "the longest single support", unit="s", gt=0.0, le=60.0)
+    min_dsp: float = param(0.05, "the shortest double support between steps", unit="s",
+                           ge=0.0, le=60.0)
+    max_dsp: float = param(0.4, "the longest double support between steps", unit="s",
+                           ge=0.0, le=60.0)
+    shifts: list[float] = param(doc="the candidate changes of the adapted time tried at a "
+                                "tick, besides keeping it (each a QP)", unit="s",
+                                max_length=20, ge=-10.0, le=10.0,
+                                factory=lambda: [-0.09, -0.03, 0.03, 0.09])
+    weight: float = param(5.0, "cost of a phase's duration away from the plan's, on top of "
+                          "the QP's", unit="s^-2", ge=0.0)
+    trigger: float = param(0.01, "candidates are tried while the DCM is this far from its "
+                           "reference, or the timing is off the plan's", unit="m", ge=0.0)
+
+
+@dc.dataclass
 class Mpc:
     mode: str = param("cop+steps+cmp", "the control authorities (see the manual)", choices=MODES)
     period: float = param(0.01, "re-solve period, also the first interval", unit="s", gt=0.0,
@@ -177,6 +200,7 @@ class Mpc:
     weights: Weights = param(doc="", factory=Weights)
     step_limits: StepLimits = param(doc="", factory=StepLimits)
     solver: Solver = param(doc="", factory=Solver)
+    timing: Timing = param(doc="", factory=Timing)
 
 
 @dc.dataclass

@@ -48,6 +48,7 @@ def make_humanoid_log(parts, L, wall, t_end, fell_at, t_stop) -> dict:
         mpc_desired_cmp=L["mpc_desired_cmp"].data().T, mpc_desired_hdot=L["mpc_desired_hdot"].data().T,
         mpc_desired_h=L["mpc_desired_h"].data().T,
         mpc_footsteps=L["mpc_footsteps"].data().T,
+        **_timing_keys(plan, L),
         wbc_t=L["wbc_status"].sample_times(), wbc_solve_s=wst[:, 1], wbc_ok=ok.astype(float),
         wbc_failures=np.array(wst[-1, 2] if len(wst) else 0.0),
         wbc_iterations=wst[:, 4],
@@ -62,6 +63,17 @@ def make_humanoid_log(parts, L, wall, t_end, fell_at, t_stop) -> dict:
     )
 
 
+def _timing_keys(plan, L) -> dict:
+    """The MPC's timeline per tick (``mpc_timing``, [liftoff, touchdown] per footstep),
+    the timeline walked (``liftoff``, ``touchdown``: the MPC's last; the plan's in the
+    fixed-timing modes) and the plan's (``timing_planned``, as in the reduced model's log)."""
+    n = plan.n_steps
+    tim = L["mpc_timing"].data().T if "mpc_timing" in L else np.zeros((0, 2 * n))
+    last = tim[-1] if len(tim) else plan.timing
+    return dict(mpc_timing=tim, liftoff=np.array(last[:n]), touchdown=np.array(last[n:]),
+                timing_planned=plan.timing.copy())
+
+
 def _diagnosis_keys(parts, L) -> dict:
     """What :mod:`drake_dcm.evaluation.diagnosis` needs besides the signals: the robot,
     the plan's timing, the push, the MPC's budget and the QP's corner forces."""
@@ -69,7 +81,6 @@ def _diagnosis_keys(parts, L) -> dict:
     return dict(
         robot=np.array(s.humanoid.robot), scenario=np.array(s.name),
         push_start=np.array(s.push.start), push_duration=np.array(s.push.duration),
-        liftoff=plan.liftoff.copy(), touchdown=plan.touchdown.copy(),
         step_sides=np.array([0 if side == "left" else 1 for side in plan.sides[2:]]),
         mpc_hdot_max=np.array(s.robot.hdot_max), mpc_h_max=np.array(s.robot.h_max),
         wbc_k_ang_momentum=np.array(s.humanoid.wbc.k_ang_momentum),

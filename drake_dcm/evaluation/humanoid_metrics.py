@@ -28,18 +28,20 @@ def touchdown_errors(log: dict, plan, commit: float | None = None) -> np.ndarray
     """Per footstep: horizontal distance between the measured sole centre in the middle
     of the following double support and the MPC's footstep at its last tick before
     the touchdown (``commit`` None) or before ``liftoff + commit * ssp`` (the swing
-    end point is frozen at that phase); NaN if not reached."""
+    end point is frozen at that phase); NaN if not reached. The touchdowns are the
+    timeline walked (the log's ``liftoff``, ``touchdown``; else the plan's)."""
     t = log["t"]
+    lo, td = log.get("liftoff", plan.liftoff), log.get("touchdown", plan.touchdown)
     out = np.full(plan.n_steps, np.nan)
     mt = log["mpc_t"]
     for j in range(plan.n_steps):
-        tq = plan.touchdown[j] + 0.5 * plan.middle_dsp
+        tq = td[j] + 0.5 * plan.middle_dsp
         if tq > t[-1]:
             continue
         i = min(int(np.searchsorted(t, tq)), len(t) - 1)
         side = plan.sides[2 + j]
         sole = (log["left_sole"] if side == "left" else log["right_sole"])[i]
-        t_ref = plan.touchdown[j] if commit is None else plan.liftoff[j] + commit * plan.ssp
+        t_ref = td[j] if commit is None else lo[j] + commit * (td[j] - lo[j])
         k = max(int(np.searchsorted(mt, t_ref - 1e-9)) - 1, 0)
         target = log["mpc_footsteps"][k].reshape(-1, 3)[j]
         out[j] = float(np.linalg.norm(sole[:2] - target[:2]))

@@ -8,6 +8,7 @@ Log keys (n plant samples, k footsteps, M MPC ticks):
     footsteps_final (k,3), mass,
     mpc_t (M), mpc_solve_s (M), mpc_status (M), mpc_iterations (M),
     mpc_desired_dcm (M,3), mpc_desired_cop (M,2), mpc_desired_cmp (M,2), mpc_desired_hdot (M,2),
+    mpc_timing (M,2k) the timeline [liftoff, touchdown] per tick, timing_planned (2k),
     fell, fell_at (s), wall_time (s), t_end (s) the run's last time, plan_end (s) the plan's
     duration.
 The humanoid's log (:mod:`drake_dcm.evaluation.humanoid_log`) has these keys and more.
@@ -48,6 +49,7 @@ def make_log(run: dict) -> dict:
         mpc_desired_dcm=L["mpc_desired_dcm"].data().T, mpc_desired_cop=L["mpc_desired_cop"].data().T,
         mpc_desired_cmp=L["mpc_desired_cmp"].data().T,
         mpc_desired_hdot=L["mpc_desired_hdot"].data().T,
+        mpc_timing=L["mpc_timing"].data().T, timing_planned=plan.timing.copy(),
         fell=np.array(fallen[0] > 0.5), fell_at=np.array(fallen[1]),
         wall_time=np.array(run["wall_time"]), t_end=np.array(run["t_end"]),
         plan_end=np.array(plan.duration),

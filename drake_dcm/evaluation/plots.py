@@ -1,5 +1,7 @@
 """The paper's figures from a run log: top view (and, over terrain, the side view),
-per-axis time series, Hdot."""
+per-axis time series, Hdot. A log whose MPC adapted the step timing (``mpc_timing``
+off the plan's) shows the touchdowns on the time series: the plan's dashed, the
+adapted ones (the MPC's last timeline) solid."""
 from __future__ import annotations
 
 import matplotlib
@@ -60,6 +62,7 @@ def plot_run(log: dict, plan, path: str, title: str = "") -> None:
         ax.plot(t, log["cop"][:, k], "tab:green", label="CoP")
         ax.plot(t, log["cmp"][:, k], "tab:orange", ls="--", label="CMP")
         _shade_push(ax, t, push)
+        _touchdowns(ax, log, plan)
         ax.set_xlabel("t [s]"); ax.set_ylabel(f"{labels[k]} [m]")
         ax.legend(fontsize=8)
     ax = fig.add_subplot(gs[2, 0])
@@ -68,7 +71,10 @@ def plot_run(log: dict, plan, path: str, title: str = "") -> None:
     _shade_push(ax, t, push)
     ax.set_xlabel("t [s]"); ax.set_ylabel("centroidal Hdot [N.m]"); ax.legend(fontsize=8)
     ax = fig.add_subplot(gs[2, 1])
-    _push_zoom(ax, log, plan, push)
+    tau = adapted_timing(log, plan)
+    n = plan.n_steps
+    _push_zoom(ax, log, plan if tau is None else plan.with_timing(tau[:n], tau[n:]), push)
+    _touchdowns(ax, log, plan)
     ax = fig.add_subplot(gs[3, :])
     ax.plot(log["mpc_t"], 1e3 * log["mpc_solve_s"], ".", ms=2)
     ax.set_xlabel("t [s]"); ax.set_ylabel("MPC solve [ms]")
@@ -118,7 +124,8 @@ def _side_view(ax, log, plan, taken, sole):
 
 def _push_zoom(ax, log, plan, push):
     """The push along its direction: the CoP held on the support's edge while the
-    CMP leaves it (the paper's Fig. 2 story)."""
+    CMP leaves it (the paper's Fig. 2 story); the support on ``plan``'s timeline (the
+    one walked)."""
     t = log["t"]
     if not np.any(push):
         ax.set_axis_off()
@@ -140,6 +147,37 @@ def _push_zoom(ax, log, plan, push):
     _shade_push(ax, t, push)
     ax.set_xlabel("t [s]"); ax.set_ylabel(f"{'xy'[k]} [m] around the push")
     ax.legend(fontsize=7, ncol=3)
+
+
+def adapted_timing(log: dict, plan):
+    """The timeline walked, [liftoff, touchdown] per footstep (the MPC's last), or None
+    when the log has no MPC timeline or it is the plan's."""
+    tim = np.asarray(log.get("mpc_timing", ()))
+    if tim.ndim != 2 or not len(tim) or not plan.n_steps:
+        return None
+    planned = np.asarray(log.get("timing_planned", plan.timing))
+    if np.allclose(planned, tim[-1], rtol=0.0, atol=1e-9):
+        return None
+    return tim[-1]
+
+
+def _touchdowns(ax, log, plan):
+    """The touchdowns as vertical lines within the axes' time span: the plan's dashed,
+    the adapted ones solid."""
+    tau = adapted_timing(log, plan)
+    if tau is None:
+        return
+    n = plan.n_steps
+    lo, hi = ax.get_xlim()
+    planned = np.asarray(log.get("timing_planned", plan.timing))[n:]
+    for times, ls, label in ((planned, "--", "touchdown planned"),
+                             (tau[n:], "-", "touchdown adapted")):
+        shown = [td for td in times if lo <= td <= hi]
+        for i, td in enumerate(shown):
+            ax.axvline(td, color="tab:purple", lw=0.9, ls=ls, alpha=0.8,
+                       label=label if i == 0 else None)
+    ax.set_xlim(lo, hi)
+    ax.legend(fontsize=7, ncol=2)
 
 
 def _shade_push(ax, t, push):

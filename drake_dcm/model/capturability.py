@@ -27,14 +27,17 @@ the piecewise-constant far edge of the support (closed form, capture_integral),
 I_hip from the hip (hip_offset). H must return to zero later; doing so at time T
 costs ~ omega h_max e^{-omega T} / (m g) of I, which is neglected.
 
-Gait timeline (fixed timing): the push starts t_into_ssp into the current single
-support; the swing foot touches down at t1 = ssp - t_into_ssp, then double support
-(dsp, cmp_max = farther far edge of both feet), then single support (ssp) on the
-newest foot, the next touchdown, and so on. After the last allowed step the robot
-stays in double support on its last two feet forever. "N-step capturable" means
-in N steps or fewer (Koolen), so I for N steps is the max over k <= N steps taken.
-Steps are either free (each lands at the most favourable reach limit relative to
-the foot it steps from) or fixed at planned positions.
+Gait timeline: the push starts t_into_ssp into the current single support; the swing
+foot touches down at t1, then double support (dsp, cmp_max = farther far edge of both
+feet), then single support (ssp) on the newest foot, the next touchdown, and so on.
+After the last allowed step the robot stays in double support on its last two feet
+forever. With the plan's (fixed) timing t1 = ssp - t_into_ssp and every dsp and ssp are
+the plan's; a :class:`Timeline` gives other durations, and :func:`max_push_timed`
+chooses them within bounds (the first step's reach then follows t1, a later one's its
+swing duration). "N-step capturable" means in N steps or fewer (Koolen), so I for N
+steps is the max over k <= N steps taken. Steps are either free (each lands at the
+most favourable reach limit relative to the foot it steps from) or fixed at planned
+positions.
 
 Uneven terrain: a free step may also be bounded by its footstep's region (it lands at
 the most favourable point of its reach that is in the region; the positions increase
@@ -53,7 +56,8 @@ from __future__ import annotations
 
 import math
 import numbers
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
+from typing import NamedTuple
 
 import numpy as np
 
@@ -177,38 +181,75 @@ def _within_reach(p, k, positions, x) -> float:
     return min(max(x, lo), hi)
 
 
-def cmp_max_profile(p: CapturabilityParams, direction: str, positions, edges=None):
+@dataclass(frozen=True)
+class Timeline:
+    """The gait timeline after the push start (t = 0) [s]: the swing foot under way touches
+    down at t1; after the touchdown of step k + 1 (k = 0, 1, ...) come a double support
+    dsp[k] and a single support ssp[k] on the newest foot, then the next touchdown, at
+    t1 + sum_{i <= k} (dsp[i] + ssp[i]). The last value of dsp and of ssp holds for every
+    step beyond their lengths."""
+    t1: float
+    dsp: tuple
+    ssp: tuple
+
+    def __post_init__(self):
+        if not (math.isfinite(self.t1) and self.t1 >= 0.0):
+            raise ValueError(f't1 must be finite and >= 0, got {self.t1!r}')
+        if not (self.dsp and self.ssp and all(math.isfinite(d) and d >= 0.0 for d in self.dsp)
+                and all(math.isfinite(s) and s > 0.0 for s in self.ssp)):
+            raise ValueError(f'dsp (>= 0) and ssp (> 0) must be non-empty and finite, '
+                             f'got {self.dsp!r}, {self.ssp!r}')
+
+    @classmethod
+    def fixed(cls, p: CapturabilityParams) -> "Timeline":
+        """The plan's timeline: t1 = ssp - t_into_ssp, then dsp and ssp for every step."""
+        return cls(p.ssp - p.t_into_ssp, (p.dsp,), (p.ssp,))
+
+    def phase(self, k: int) -> tuple:
+        """(dsp, ssp) after the touchdown of step k + 1."""
+        return self.dsp[min(k, len(self.dsp) - 1)], self.ssp[min(k, len(self.ssp) - 1)]
+
+    def shortest_period(self) -> float:
+        """The least dsp[k] + ssp[k] over all steps."""
+        return min(sum(self.phase(k)) for k in range(max(len(self.dsp), len(self.ssp))))
+
+
+def cmp_max_profile(p: CapturabilityParams, direction: str, positions, edges=None,
+                    timeline: Timeline | None = None):
     """(breakpoints, values) of the far CoP edge cmp_max(t) - hip excluded - for
     the stance foot at s = 0 and touchdowns at s = positions[0], positions[1], ...
-    on the gait timeline of the module docstring. ``edges``: per foot (the stance foot,
-    then each touchdown) the far edge of its surface along s (inf: none), which caps
-    that foot's far CoP edge."""
+    on ``timeline`` (None: the plan's, :meth:`Timeline.fixed`). ``edges``: per foot (the
+    stance foot, then each touchdown) the far edge of its surface along s (inf: none),
+    which caps that foot's far CoP edge."""
+    tl = Timeline.fixed(p) if timeline is None else timeline
     half = _half(p, direction)
     feet = [0.0] + [float(x) for x in positions]
     caps = [math.inf] * len(feet) if edges is None else \
         [float(e) for e in edges] + [math.inf] * max(0, len(feet) - len(edges))
     far = [min(f + half, c) for f, c in zip(feet, caps)]
     bps, vals = [0.0], [far[0]]
-    t = p.ssp - p.t_into_ssp
+    t = tl.t1
     for j in range(1, len(feet)):
         bps.append(t)
         vals.append(max(far[j - 1], far[j]))            # double support (forever after the last)
         if j < len(feet) - 1:
-            bps.append(t + p.dsp)
+            dsp, ssp = tl.phase(j - 1)
+            bps.append(t + dsp)
             vals.append(far[j])                          # single support on the newest foot
-            t += p.dsp + p.ssp
+            t += dsp + ssp
     return bps, vals
 
 
-def _n_converged(p, w, tol=1e-12):
-    """Steps after which the remaining weight e^{-omega t} is below tol."""
-    t1 = p.ssp - p.t_into_ssp
-    return 2 + math.ceil(max(0.0, (math.log(1.0 / tol) / w - t1) / (p.ssp + p.dsp)))
+def _n_converged(p, w, tol=1e-12, timeline: Timeline | None = None):
+    """Steps after which the remaining weight e^{-omega t} is below tol, on ``timeline``
+    (None: the plan's)."""
+    tl = Timeline.fixed(p) if timeline is None else timeline
+    return 2 + math.ceil(max(0.0, (math.log(1.0 / tol) / w - tl.t1) / tl.shortest_period()))
 
 
 def max_push(p: CapturabilityParams, direction: str, n_steps, cmp: bool, xi0: float = 0.0,
              swing_side: str = 'left', planned=None, exact: bool = False, regions=None,
-             edges=None) -> float:
+             edges=None, timeline: Timeline | None = None) -> float:
     """Largest recoverable push F_max [N] from (2), >= 0.
 
     direction in DIRECTIONS; n_steps: 0, a positive int or math.inf (series cut
@@ -221,39 +262,169 @@ def max_push(p: CapturabilityParams, direction: str, n_steps, cmp: bool, xi0: fl
     Uneven terrain: ``regions`` (free steps) per step the (lo, hi) along s its landing
     is bounded to (None: only the reach); ``edges`` per foot (the stance foot, then each
     step) the far edge of its surface along s (see :func:`cmp_max_profile`).
+    ``timeline``: the touchdown times (None: the plan's, :meth:`Timeline.fixed`).
     """
+    _check_arguments(direction, swing_side, n_steps)
+    w = omega(p)
+    n = _step_count(p, w, n_steps, planned, timeline)
+    positions = _positions(p, direction, n, swing_side, planned, regions)
+    return _f_max(p, w, _best_integral(p, w, direction, positions, n, exact, edges, timeline),
+                  cmp, xi0)
+
+
+def _check_arguments(direction, swing_side, n_steps):
     if direction not in DIRECTIONS:
         raise ValueError(f'direction must be one of {DIRECTIONS}, got {direction!r}')
     if swing_side not in _SIDES:
         raise ValueError(f'swing_side must be one of {_SIDES}, got {swing_side!r}')
     if not (n_steps == math.inf or (n_steps >= 0 and float(n_steps).is_integer())):
         raise ValueError(f'n_steps must be a non-negative integer or math.inf, got {n_steps!r}')
-    w = omega(p)
+
+
+def _step_count(p, w, n_steps, planned, timeline):
+    """The steps :func:`max_push` considers: n_steps, capped at the planned ones; for
+    n_steps = inf those after which the weight left is negligible."""
     if planned is not None:
-        positions = [float(x) for x in planned]
-        n = len(positions) if n_steps == math.inf else min(int(n_steps), len(positions))
-    else:
-        n = _n_converged(p, w) if n_steps == math.inf else int(n_steps)
-        other = 'right' if swing_side == 'left' else 'left'
-        sides = [swing_side if k % 2 == 0 else other for k in range(n)]
-        if regions is None and p.first_step_reach is None and p.swing_reach == math.inf:
-            positions = list(np.cumsum([_best_offset(p, direction, s) for s in sides]))
-        else:
-            positions, prev = [], 0.0
-            for k, s in enumerate(sides):
-                x = _within_reach(p, k, positions, prev + _best_offset(p, direction, s))
-                if regions is not None and k < len(regions) and regions[k] is not None:
-                    lo, hi = regions[k]
-                    x = min(max(x, lo), hi)
-                positions.append(x)
-                prev = x
+        return len(planned) if n_steps == math.inf else min(int(n_steps), len(planned))
+    return _n_converged(p, w, timeline=timeline) if n_steps == math.inf else int(n_steps)
+
+
+def _positions(p, direction, n, swing_side, planned, regions):
+    """The n touchdowns along s: the planned ones, or free steps each at the most
+    favourable point of its reach limits, swing reach and region."""
+    if planned is not None:
+        return [float(x) for x in planned][:n]
+    other = 'right' if swing_side == 'left' else 'left'
+    sides = [swing_side if k % 2 == 0 else other for k in range(n)]
+    if regions is None and p.first_step_reach is None and p.swing_reach == math.inf:
+        return list(np.cumsum([_best_offset(p, direction, s) for s in sides]))
+    positions, prev = [], 0.0
+    for k, s in enumerate(sides):
+        x = _within_reach(p, k, positions, prev + _best_offset(p, direction, s))
+        if regions is not None and k < len(regions) and regions[k] is not None:
+            lo, hi = regions[k]
+            x = min(max(x, lo), hi)
+        positions.append(x)
+        prev = x
+    return positions
+
+
+def _best_integral(p, w, direction, positions, n, exact, edges, timeline,
+                   integral=capture_integral):
+    """I of (1) without the hip: the max over the step counts allowed (exactly n, or
+    k <= n)."""
     counts = [n] if exact else range(n + 1)
-    integral = max(capture_integral(w, *cmp_max_profile(p, direction, positions[:k], edges))
-                   for k in counts)
+    return max(integral(w, *cmp_max_profile(p, direction, positions[:k], edges, timeline))
+               for k in counts)
+
+
+def _profile_integral(w, breakpoints, values) -> float:
+    """:func:`capture_integral` in scalars, for a profile of :func:`cmp_max_profile`
+    (valid by construction): a few times faster on a few breakpoints, which the timing
+    search evaluates ~10^5 times."""
+    e = [math.exp(-w * b) for b in breakpoints] + [0.0]
+    return sum(v * (e[i] - e[i + 1]) for i, v in enumerate(values))
+
+
+def _f_max(p, w, integral, cmp, xi0):
+    """F_max of (2) from I without the hip (cmp adds it)."""
     if cmp:
         integral += hip_offset(p)
     f_max = p.mass * w * w * (integral - xi0) / (1.0 - math.exp(-w * p.push_duration))
     return max(0.0, f_max)
+
+
+@dataclass(frozen=True)
+class TimingBounds:
+    """The step timing the robot may choose [s]: every single support (the swing under way
+    included, from its lift-off) lasts within [min_swing, max_swing], every double support
+    between steps within [min_dsp, max_dsp]."""
+    min_swing: float
+    max_swing: float
+    min_dsp: float
+    max_dsp: float
+
+    def __post_init__(self):
+        if not 0.0 < self.min_swing <= self.max_swing < math.inf:
+            raise ValueError(f'need 0 < min_swing <= max_swing < inf, got '
+                             f'{self.min_swing!r}, {self.max_swing!r}')
+        if not 0.0 <= self.min_dsp <= self.max_dsp < math.inf:
+            raise ValueError(f'need 0 <= min_dsp <= max_dsp < inf, got '
+                             f'{self.min_dsp!r}, {self.max_dsp!r}')
+
+
+class TimedPush(NamedTuple):
+    """:func:`max_push_timed`'s answer: F_max [N] and the timeline that achieves it."""
+    f_max: float
+    timeline: Timeline
+
+
+def duration_grid(lo: float, hi: float, step: float) -> list:
+    """lo, hi and the multiples of ``step`` strictly between them, increasing: bounds that
+    are multiples of the step give nested grids when widened."""
+    inner = [k * step for k in range(math.floor(lo / step), math.ceil(hi / step) + 1)
+             if lo < k * step < hi]
+    return [lo] + inner + ([hi] if hi > lo else [])
+
+
+def max_push_timed(p: CapturabilityParams, direction: str, n_steps, cmp: bool,
+                   bounds: TimingBounds, *, xi0: float = 0.0, swing_side: str = 'left',
+                   planned=None, exact: bool = False, regions=None, edges=None,
+                   first_reach_of_t1=None, swing_reach_of_ssp=None, t1_step: float = 0.005,
+                   step: float = 0.02, min_t1: float = 1e-3) -> TimedPush:
+    """F_max of (2) with the step timing chosen within ``bounds`` (Koolen 2012: the earliest
+    touchdown the swing can make), the arguments otherwise those of :func:`max_push`:
+
+        F_max = max over t1, dsp, ssp of F_max(I(Timeline(t1, (dsp,), (ssp,)))),
+
+    t1 the first touchdown after the push start: the swing under way lasts t_into_ssp + t1
+    in [min_swing, max_swing] and t1 >= min_t1 (it cannot land before the push), on the
+    grid :func:`duration_grid` of that duration with ``t1_step``; dsp in [min_dsp, max_dsp]
+    and ssp in [min_swing, max_swing] on the grids with ``step``, the same for every later
+    step (they matter from the second touchdown on). The reach follows the timing: the
+    first step lands within ``first_reach_of_t1(t1)`` ((lo, hi) along s, or None:
+    unbounded), each later one within ``swing_reach_of_ssp(ssp)`` of its foot's previous
+    foothold (None for either: p's ``first_step_reach`` / ``swing_reach``).
+
+    One dsp and one ssp for all later steps restrict the per-step choice, so this F_max is
+    a lower bound of the per-step optimum. It is exact for sagittal pushes where neither
+    the reach nor the terrain binds: the far edges then rise with every touchdown, so
+    every touchdown as early as possible is best, the shortest durations for every step.
+    Elsewhere it is still the yardstick of a controller that adapts its timing: the later
+    durations act on I only after the first touchdown, under weights e^{-omega t} that
+    fall by e^{-omega (dsp + ssp)} from one step to the next, so what one duration per
+    step could add over the best common one is a small part of I, while t1, which acts on
+    all of I, is searched in full; and the plan's timeline is among the uniform ones, so
+    within bounds that hold it the result is never below the fixed-timing limit (up to
+    the grids). With fewer than two touchdowns dsp and ssp do not matter and the
+    timeline holds the least ones.
+    """
+    _check_arguments(direction, swing_side, n_steps)
+    w = omega(p)
+    lo = max(bounds.min_swing, p.t_into_ssp + min_t1)
+    t1s = [T - p.t_into_ssp for T in duration_grid(
+        lo, max(bounds.max_swing, lo), t1_step)]
+    # the shortest timeline needs the most steps before the weight left is negligible
+    n = _step_count(p, w, n_steps, planned,
+                    Timeline(t1s[0], (bounds.min_dsp,), (bounds.min_swing,)))
+    later = n >= 2
+    dsps = duration_grid(bounds.min_dsp, bounds.max_dsp, step) if later else [bounds.min_dsp]
+    ssps = duration_grid(bounds.min_swing, bounds.max_swing, step) if later else \
+        [bounds.min_swing]
+    best, best_tl = -math.inf, None
+    for t1 in t1s:
+        first = p.first_step_reach if first_reach_of_t1 is None else first_reach_of_t1(t1)
+        for ssp in ssps:
+            reach = p.swing_reach if swing_reach_of_ssp is None else swing_reach_of_ssp(ssp)
+            pk = replace(p, first_step_reach=first, swing_reach=reach)
+            positions = _positions(pk, direction, n, swing_side, planned, regions)
+            for dsp in dsps:
+                tl = Timeline(t1, (dsp,), (ssp,))
+                integral = _best_integral(pk, w, direction, positions, n, exact, edges, tl,
+                                          _profile_integral)
+                if integral > best:
+                    best, best_tl = integral, tl
+    return TimedPush(_f_max(p, w, best, cmp, xi0), best_tl)
 
 
 def limits_table(p: CapturabilityParams, xi0_by_direction=None, swing_side: str = 'left',

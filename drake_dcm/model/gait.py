@@ -17,6 +17,7 @@ terrain has every foothold on the floor, no regions, and the whole patch as supp
 from __future__ import annotations
 
 import bisect
+import copy
 import dataclasses as dc
 import math
 
@@ -72,37 +73,60 @@ class FootstepPlan:
             for lo, hi in (self.patch(i, self.nominal[i]) for i in range(nf)))
         self.uneven = bool(np.ptp(self.heights) > 0.0)
         self.ssp, self.middle_dsp = ssp, middle_dsp
+        self.initial_dsp, self.final_dsp = initial_dsp, final_dsp
         self.n_steps = len(steps)
+        liftoff, touchdown, t = [], [], initial_dsp
+        for _ in range(self.n_steps):       # (summed in order: the times as walked)
+            liftoff.append(t)
+            t += ssp
+            touchdown.append(t)
+            t += middle_dsp
+        self._timeline(liftoff, touchdown)
+
+    def _timeline(self, liftoff, touchdown) -> None:
+        """The phases of footstep j swinging over [liftoff[j], touchdown[j]]: the initial
+        DSP until liftoff[0], each step's SSP then the DSP until the next liftoff, the
+        final DSP for ``final_dsp`` after the last touchdown."""
         latest = {"left": 0, "right": 1}
         phases: list[Phase] = []
-        t = 0.0
-        if self.n_steps == 0:
+        n = self.n_steps
+        self.liftoff = np.array(liftoff, dtype=float).reshape(n)
+        self.touchdown = np.array(touchdown, dtype=float).reshape(n)
+        self._timing = np.concatenate([self.liftoff, self.touchdown])
+        self._timing.flags.writeable = False
+        if n == 0:
             mid = ((0, 0.5), (1, 0.5))
-            phases.append(Phase(0.0, initial_dsp + final_dsp, (0, 1), mid, mid, -1))
+            phases.append(Phase(0.0, self.initial_dsp + self.final_dsp, (0, 1), mid, mid, -1))
         else:
             stance0 = latest[_other(self.sides[2])]
-            phases.append(Phase(0.0, initial_dsp, (0, 1), ((0, 0.5), (1, 0.5)),
+            phases.append(Phase(0.0, float(self.liftoff[0]), (0, 1), ((0, 0.5), (1, 0.5)),
                                 ((stance0, 1.0),), -1))
-            t = initial_dsp
-        self.touchdown = np.zeros(self.n_steps)
-        self.liftoff = np.zeros(self.n_steps)
-        for j in range(self.n_steps):
+        for j in range(n):
             side = self.sides[2 + j]
             stance = latest[_other(side)]
-            phases.append(Phase(t, t + ssp, (stance,), ((stance, 1.0),), ((stance, 1.0),), j))
-            self.liftoff[j] = t
-            t += ssp
-            self.touchdown[j] = t
+            t0, t1 = float(self.liftoff[j]), float(self.touchdown[j])
+            phases.append(Phase(t0, t1, (stance,), ((stance, 1.0),), ((stance, 1.0),), j))
             new = 2 + j
             latest[side] = new
-            last = j == self.n_steps - 1
-            dsp = final_dsp if last else middle_dsp
+            last = j == n - 1
+            t2 = t1 + self.final_dsp if last else float(self.liftoff[j + 1])
             target = ((stance, 0.5), (new, 0.5)) if last else ((new, 1.0),)
-            phases.append(Phase(t, t + dsp, (stance, new), ((stance, 1.0),), target, j))
-            t += dsp
+            phases.append(Phase(t1, t2, (stance, new), ((stance, 1.0),), target, j))
         self.phases = phases
-        self.duration = t if self.n_steps else phases[0].t1
+        self.duration = phases[-1].t1
         self._t0 = [p.t0 for p in phases]
+
+    def with_timing(self, liftoff, touchdown) -> "FootstepPlan":
+        """The same footholds on another timeline (step timing adaptation): footstep j
+        swings over [liftoff[j], touchdown[j]]; the final DSP keeps its duration."""
+        out = copy.copy(self)
+        out._timeline(liftoff, touchdown)
+        return out
+
+    @property
+    def timing(self) -> np.ndarray:
+        """The timeline as one read-only vector [liftoff (n), touchdown (n)]."""
+        return self._timing
 
     @classmethod
     def from_scenario(cls, s: Scenario) -> "FootstepPlan":
@@ -201,6 +225,18 @@ class FootstepPlan:
     def stance_foothold_before(self, step: int) -> int:
         """The foothold the robot stands on while footstep ``step`` swings."""
         return self.phases[1 + 2 * step].support[0]
+
+
+def walked_timeline(walked, commanded, t: float) -> np.ndarray:
+    """The timeline ``walked`` (2 n: [liftoff, touchdown]) with the ``commanded`` one
+    taken at t: an entry not yet passed (> t) becomes max(commanded, t) (an event asked
+    for in the past happens now); passed entries and non-finite commands are kept."""
+    out = np.array(walked, dtype=float)
+    for i, v in enumerate(commanded):
+        v = float(v)
+        if out[i] > t + 1e-9 and math.isfinite(v):
+            out[i] = max(v, t)
+    return out
 
 
 def _other(side: str) -> str:

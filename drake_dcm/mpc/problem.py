@@ -241,8 +241,17 @@ class ProblemBuilder:
         return int(np.searchsorted(self.plan.touchdown, t + 1e-9, side="right"))
 
     # ---------------------------------------------------------------- vectorised build
-    def _tables(self):
-        """Per-phase tables of the plan, so that a tick needs no per-sample Python calls."""
+    def retimed(self, plan: FootstepPlan) -> "ProblemBuilder":
+        """The builder of the same problem on ``plan``, the same footholds on another
+        timeline (:meth:`FootstepPlan.with_timing`): the tables of the timeline are
+        rebuilt, the rest (the discretisation, the reach and terrain tables) shared."""
+        out = copy.copy(self)
+        out.plan = plan
+        out._phase_tables()
+        return out
+
+    def _phase_tables(self):
+        """The tables of the plan's timeline, and the memos that depend on it."""
         plan = self.plan
         nf = len(plan.sides)
         nph = len(plan.phases)
@@ -258,6 +267,14 @@ class ProblemBuilder:
                 self._ph_to[i, idx] += wt
             self._ph_sup[i] = (p.support[0], p.support[-1])
         self._nf = nf
+        self._slot_cache = {}
+        self._time_memo = {}
+        self._time_last = (None, None)
+
+    def _tables(self):
+        """Per-phase tables of the plan, so that a tick needs no per-sample Python calls."""
+        plan = self.plan
+        self._phase_tables()
         # Reach limits and stance foot of each footstep (depend only on the plan).
         sl = self.sl
         n = plan.n_steps
@@ -275,9 +292,6 @@ class ProblemBuilder:
         self._dcm_matrix = None
         if self._discrete_cache is not None:
             self._dcm_matrix = self._dcm_reference(*self._discrete_cache, self.Tk, np.eye(self.N + 1))
-        self._slot_cache = {}
-        self._time_memo = {}
-        self._time_last = (None, None)
         self._time_memo_cap = TIME_MEMO if self.height.constant else TIME_MEMO_VARYING_HEIGHT
         half = np.asarray(plan.foot_half, dtype=float)[None, :]
         self._pm_half = np.stack((-half, half))          # (2, 1, 2): lower, upper edge
@@ -605,6 +619,12 @@ class SwingReach:
         self.plan, self.limits = plan, limits
         self.prev_same = previous_same_side(plan)
         self.rest = rest_reach(plan.ssp, limits)
+
+    def retimed(self, plan: FootstepPlan) -> "SwingReach":
+        """The rule on ``plan``, the same footholds on another timeline."""
+        out = copy.copy(self)
+        out.plan = plan
+        return out
 
     def state_at(self, swing, t: float, footholds: np.ndarray):
         """The swing foot's state at ``t`` (None outside single support): ``swing`` (the

@@ -88,6 +88,8 @@ class FixedCost:
         self._v = np.concatenate(v0)
         self.nnz = rows.size
         perm, self.indices, self.indptr = csc_pattern(rows, cols, (lay.n, lay.n))
+        self._cols = np.repeat(np.arange(lay.n), np.diff(self.indptr))
+        self._pair_w = np.where(self.indices == self._cols, 1.0, 2.0)
         inv = np.empty_like(perm)
         inv[perm] = np.arange(perm.size)
         self._v = self._v[perm]                  # CSC data order; pos: CSC positions
@@ -118,6 +120,23 @@ class FixedCost:
         if self.lay.cmp:
             q[self._hd1] = self._m2wr[1] * psi0[:, HD]
         return q
+
+    def objective(self, Px: np.ndarray, q: np.ndarray, z: np.ndarray, d: TickData) -> float:
+        """The value of eq. (10) at ``z`` for the tick ``d`` (as solved: slots folded when
+        they are not free): 1/2 z' P z + q' z plus the constant of the least squares, the
+        weighted squares of the references, the planned footsteps and the initial rates
+        (needed to compare ticks with different references, e.g. timelines)."""
+        # z' P z from the upper triangle's entries: off-diagonal ones count twice
+        zPz = float(np.dot(Px * self._pair_w, z[self.indices] * z[self._cols]))
+        c = float((self.w_cop * (d.r0[1:] ** 2).sum(axis=1)).sum()
+                  + (self.w_xi * (d.xr0 ** 2).sum(axis=1)).sum())
+        if self.lay.m:
+            c += self.w_step * float((d.slot_nominal[d.slot_step >= 0] ** 2).sum())
+        c += self.wr_cop[0] * float(d.psi0[:, COP] @ d.psi0[:, COP])
+        if self.lay.cmp:
+            c += self.wr_hd[0] * float(d.psi0[:, HD] @ d.psi0[:, HD])
+        # (every variable's diagonal carries REG, which is not part of eq. 10)
+        return 0.5 * zPz + float(q @ z) + c - 0.5 * REG * float(z @ z)
 
     def static_values(self, d: TickData):
         """(Px, q) but for the initial state's terms (:meth:`with_initial`)."""

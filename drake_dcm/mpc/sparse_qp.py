@@ -61,6 +61,8 @@ class MpcSolution:
     timing: dict = dc.field(default_factory=dict)
     osqp_status: str | None = None
     data: tuple | None = None
+    # the value of eq. (10) at the solution (computed on request, ``objective=True``)
+    objective: float = float("nan")
 
     def __deepcopy__(self, memo):
         return self                # never written after it is made
@@ -128,8 +130,10 @@ class SparseDcmMpc:
         Px, q = self.cost.values(d)
         return d, Px, q, Ax, lo, hi
 
-    def solve(self, d: TickData, state: SolverState | None = None) -> MpcSolution:
-        """Solve tick ``d`` from the solver state ``state`` (None: the first tick)."""
+    def solve(self, d: TickData, state: SolverState | None = None,
+              objective: bool = False) -> MpcSolution:
+        """Solve tick ``d`` from the solver state ``state`` (None: the first tick);
+        ``objective``: also the cost's value at the solution."""
         t0 = time.perf_counter()
         given = d
         hit = self._static.get(d.key) if d.key is not None else None
@@ -153,9 +157,10 @@ class SparseDcmMpc:
         psi, slots = extract(d, self.lay, r.z)
         if not self.free_slots:
             slots = np.where((given.slot_step >= 0)[:, None], given.slot_fixed, 0.0)
+        cost = self.cost.objective(Px, q, r.z, d) if objective and r.ok else float("nan")
         t3 = time.perf_counter()
         timing["extract"] = t3 - t2
-        return MpcSolution(ok=r.ok, status=r.status, solve_time=t3 - t0, iterations=r.iterations,
+        return MpcSolution(objective=cost, ok=r.ok, status=r.status, solve_time=t3 - t0, iterations=r.iterations,
                            times=d.times, psi=psi, slots=slots, slot_step=given.slot_step,
                            solver_state=r.state, timing=timing, osqp_status=r.osqp_status,
                            data=(Px, q, Ax, lo, hi))

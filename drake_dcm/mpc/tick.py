@@ -14,6 +14,7 @@ never reaches the outputs: the previous plan, shifted in time, is used.
 from __future__ import annotations
 
 import dataclasses as dc
+import math
 
 import numpy as np
 
@@ -23,6 +24,8 @@ from drake_dcm.model.height import HeightPlan
 from drake_dcm.mpc.sparse_qp import MpcSolution, SparseDcmMpc
 from drake_dcm.mpc.problem import ProblemBuilder, SwingReach
 from drake_dcm.model.swing_reach import SwingLimits, SwingState, clip_to_reach
+from drake_dcm.mpc.timing import (TimedPlans, TimingBounds, candidates, timing_cost,
+                                   under_way)
 from drake_dcm.mpc.warm_start import SolverState
 from drake_dcm.config.scenario import Scenario
 
@@ -59,6 +62,7 @@ class TickOutput:
     hdot: np.ndarray       # (2,) world (Hdot_x, Hdot_y), N.m
     h: np.ndarray          # (2,) planned upper-body angular momentum, world, N.m.s
     footsteps: np.ndarray  # (n_steps, 3) adjusted plan
+    timing: np.ndarray     # (2 n_steps,) the timeline [liftoff, touchdown] (mpc.timing)
     status: int
     solve_time: float
     iterations: int
@@ -101,6 +105,9 @@ class MpcState:
     # the MPC's model of the swing foot under way (the swing-reach rule; None in double
     # support, or without step adjustment)
     swing: SwingState | None = None
+    # the adapted timeline [liftoff, touchdown] (modes with timing; None: the plan's)
+    timing: np.ndarray | None = None
+    searches: int = 0                   # ticks that solved candidate timelines
 
     def __deepcopy__(self, memo):
         return self
@@ -134,6 +141,10 @@ class MpcTick:
         limits = SwingLimits.from_scenario(s)
         self.reach = SwingReach(self.plan, limits) if (self.builder.steps_on and
                                                         limits.active) else None
+        # step timing adaptation (mpc.timing): the timelines' plans, builders and rules
+        self.timing_on = "timing" in s.mpc.mode
+        self.bounds = TimingBounds.from_scenario(s)
+        self.timed = TimedPlans(self.plan, self.builder, self.reach)
 
     # ------------------------------------------------------------ state
     def initial_state(self) -> MpcState:
@@ -147,12 +158,13 @@ class MpcTick:
         z = float(self.height.z(0.0))
         out = TickOutput(
             dcm=np.array([ref[0], ref[1], z]), com=np.array([ref[0], ref[1], z]), cop=ref.copy(),
-            cmp=ref.copy(), hdot=np.zeros(2), h=np.zeros(2), footsteps=steps, status=OK,
+            cmp=ref.copy(), hdot=np.zeros(2), h=np.zeros(2), footsteps=steps,
+            timing=_frozen(self.plan.timing), status=OK,
             solve_time=0.0, iterations=0, failures=0, bad_states=0)
         return MpcState(footholds=footholds, output=out)
 
-    def initial_memory(self, t, footholds):
-        ref = self.plan.cop_reference(t, footholds)
+    def initial_memory(self, t, footholds, plan: FootstepPlan | None = None):
+        ref = (plan or self.plan).cop_reference(t, footholds)
         return np.array([[0.0, ref[0], 0.0], [0.0, ref[1], 0.0]])
 
     # ------------------------------------------------------------ the step
@@ -160,22 +172,28 @@ class MpcTick:
         """(new state, output) of the tick at ``t`` from ``state`` and the CoM state
         [x, y, z, xd, yd, zd]. ``feet``: the measured sole centres (6: left, right), to
         pin landed footsteps first (:meth:`pin_landings`)."""
+        bundle = self.timed.get(state.timing)
+        plan, builder = bundle[0], bundle[1]
         if feet is not None:
             state = self.pin_landings(state, t, feet)
         com_state = np.asarray(com_state, dtype=float)
         if com_state.shape != (6,) or not np.isfinite(com_state).all():
             return self._hold(_evolve(state, bad_states=state.bad_states + 1), BAD_STATE)
         memory = state.memory if state.memory is not None else \
-            self.initial_memory(t, state.footholds)
-        tp = self.builder.time_part(t)
+            self.initial_memory(t, state.footholds, plan)
+        tp = builder.time_part(t)
         hp = tp["height"]
         psi0 = np.empty((2, 5))
         psi0[:, XI] = com_state[:2] + com_state[3:5] / hp["omega"]
         psi0[:, X] = com_state[:2]
         psi0[:, _MEMORY] = memory
         footholds = state.footholds
-        swing, box = state.swing, None
-        if self.builder.steps_on or not self._memoise:
+        swing, box, tau = state.swing, None, state.timing
+        if self.timing_on:
+            d, sol, swing, box, tau, searched = self._choose_timing(state, bundle, t, psi0, tp)
+            if searched:
+                state = _evolve(state, searches=state.searches + 1)
+        elif self.builder.steps_on or not self._memoise:
             d = self.builder.build(t, psi0, footholds, tp=tp)
             if self.reach is not None:
                 swing = self.reach.state_at(state.swing, t, footholds)
@@ -193,7 +211,8 @@ class MpcTick:
                     self._static[key] = d
             else:
                 d = d.with_psi0(psi0)
-        sol = self.mpc.solve(d, state.solver)
+        if not self.timing_on:
+            sol = self.mpc.solve(d, state.solver)
         if 0.0 < self._time_limit < sol.solve_time:
             state = _evolve(state, overruns=state.overruns + 1)
         status, failures, last = OK, state.failures, state.last
@@ -232,10 +251,65 @@ class MpcTick:
                 footholds[j] = p
                 _frozen(footholds)
         out = self._outputs(hp, psi_now, psi_next, status, sol, footholds, failures,
-                            state.bad_states, state.overruns)
+                            state.bad_states, state.overruns, tau)
         return _evolve(state, footholds=footholds, output=out,
-                          memory=_frozen(psi_next[:, _MEMORY]), last=last,
-                          solver=sol.solver_state, failures=failures, swing=swing), out
+                       memory=_frozen(psi_next[:, _MEMORY]), last=last,
+                       solver=sol.solver_state, failures=failures, swing=swing,
+                       timing=tau), out
+
+    def _choose_timing(self, state: MpcState, bundle, t: float, psi0, tp):
+        """(tick data, solution, swing state, reach box, timeline, whether candidates were
+        solved) of the tick with step timing (:mod:`drake_dcm.mpc.timing`): the QP on
+        the current timeline, and while the search is on, on each candidate; the least
+        cost wins (the first that solved, where none did)."""
+        plan, _, reach = bundle
+        footholds = state.footholds
+        # the swing foot moved along the path of the timeline it was commanded on
+        swing = reach.state_at(state.swing, t, footholds) if reach is not None else None
+        nominal = self.timed.nominal[0]
+        taus = candidates(plan, t, self.period, self.bounds, search=False)
+        first = self._solve_on(self.timed.get(taus[0]), state, t, psi0, swing,
+                               tp if taus[0] is plan.timing else None)
+        search = (bool(self.bounds.shifts) and under_way(plan, t) is not None
+                  and (not first[1].ok or self._disturbed(first[0], psi0)
+                       or self._off_plan(plan, nominal, t)))
+        if search:
+            taus = candidates(plan, t, self.period, self.bounds, search=True)
+
+        best, best_cost, best_tau = first, math.inf, taus[0]
+        if first[1].ok:
+            best_cost = first[1].objective + timing_cost(nominal, taus[0], self.bounds.weight)
+        for tau in taus[1:]:
+            r = self._solve_on(self.timed.get(tau), state, t, psi0, swing, None)
+            if not r[1].ok:
+                continue
+            cost = r[1].objective + timing_cost(nominal, tau, self.bounds.weight)
+            if cost < best_cost:
+                best, best_cost, best_tau = r, cost, tau
+        d, sol, box = best
+        return d, sol, swing, box, best_tau, search
+
+    def _solve_on(self, bundle, state: MpcState, t: float, psi0, swing, tp):
+        """(tick data, solution, reach box) of the QP on one timeline's ``bundle``."""
+        _, builder, reach = bundle
+        d = builder.build(t, psi0, state.footholds, tp=tp or builder.time_part(t))
+        box = None
+        if reach is not None:
+            d, box = reach.bound(d, swing, state.footholds)
+        return d, self.mpc.solve(d, state.solver, objective=True), box
+
+    def _disturbed(self, d, psi0) -> bool:
+        """Whether the DCM is farther than ``mpc.timing.trigger`` from the reference of
+        the planned footsteps (at the first sample)."""
+        ref = d.xr0[0] + d.Xw[0] @ d.slot_nominal
+        return bool(np.any(np.abs(psi0[:, XI] - ref) > self.bounds.trigger))
+
+    def _off_plan(self, plan: FootstepPlan, nominal: FootstepPlan, t: float) -> bool:
+        """Whether the phase under way lasts other than the plan's (so the search may
+        bring it back)."""
+        i = plan.phase_index(t)
+        a, b = plan.phases[i], nominal.phases[i]
+        return abs((a.t1 - a.t0) - (b.t1 - b.t0)) > 1e-9
 
     def pin_landings(self, state: MpcState, t: float, feet) -> MpcState:
         """Pin every footstep whose touchdown has come (and is not pinned yet) to the
@@ -245,7 +319,7 @@ class MpcTick:
         a pin moves the box by the landing error, and a CoP state left outside it makes
         the QP infeasible from then on (the memory is then propagated from the stale
         plan, which stays outside)."""
-        plan = self.plan
+        plan = self.timed.get(state.timing)[0]
         feet = np.asarray(feet, dtype=float).reshape(2, 3)
         pinned = {p.step for p in state.landings}
         footholds, landings = state.footholds, state.landings
@@ -288,7 +362,7 @@ class MpcTick:
         return out
 
     def _outputs(self, hp, psi_now, psi_next, status, sol, footholds, failures,
-                 bad_states, overruns) -> TickOutput:
+                 bad_states, overruns, tau=None) -> TickOutput:
         """``hp``: the height plan at the tick (:meth:`ProblemBuilder.time_part`).
         In plain floats: a dozen numbers (numpy calls on pairs cost more)."""
         mg, z1, c = self.builder.mg, hp["z1"], hp["c"]
@@ -303,7 +377,8 @@ class MpcTick:
             com=np.array([x0[X], x1[X], z1]),
             cop=np.array(cop), cmp=np.array([cop[0] + c * hd[0], cop[1] + c * hd[1]]),
             hdot=np.array(hdot_xy(hd[0] * mg, hd[1] * mg)),
-            h=np.array(hdot_xy(x0[H] * mg, x1[H] * mg)), footsteps=steps, status=status,
+            h=np.array(hdot_xy(x0[H] * mg, x1[H] * mg)), footsteps=steps,
+            timing=self.plan.timing if tau is None else tau, status=status,
             solve_time=sol.solve_time, iterations=sol.iterations,
             failures=failures, bad_states=bad_states, overruns=overruns, solution=sol)
 

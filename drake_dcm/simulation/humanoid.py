@@ -3,7 +3,8 @@
 The run-time checks live here, not in the diagram: the fall monitor (base-body height and
 torso / base tilt, ``humanoid.verdict``) and the sweep's early capture (the DCM
 ``sim.capture_depth`` inside the feet, checked every MPC tick from
-``humanoid.verdict.capture_delay`` after the last touchdown). The end-of-run verdict is
+``humanoid.verdict.capture_delay`` after the last touchdown, on the timeline the swing
+trajectory walks: the MPC's in the modes with step timing). The end-of-run verdict is
 :func:`drake_dcm.evaluation.humanoid_metrics.captured` (``humanoid.verdict``).
 """
 from __future__ import annotations
@@ -40,6 +41,18 @@ def run_humanoid(s: Scenario, meshcat=None, html: str | None = None, t_end: floa
     return make_humanoid_log(parts, logs, wall, ctx.get_time(), fell_at, t_stop)
 
 
+def _walked_plan(parts, root):
+    """The plan on the timeline the swing trajectory walks (the plan in the fixed-timing
+    modes)."""
+    swing = parts["swing"]
+    return swing.plan_of(swing.GetMyContextFromRoot(root))
+
+
+def _last_touchdown(parts, root) -> float:
+    plan = _walked_plan(parts, root)
+    return float(plan.touchdown[-1]) if plan.n_steps else 0.0
+
+
 def _measured_capture(parts, pctx, t):
     """(DCM, CoM velocity, [left sole, right sole] positions) measured on the plant at t."""
     plant = parts["plant"]
@@ -72,12 +85,16 @@ def _simulate(diagram, parts, t_end=None, html=None, meshcat=None, early_capture
     period = s_run.mpc.period
 
     def monitor(root):
-        ground = plan.support_height(root.get_time()) if uneven else 0.0
+        ground = _walked_plan(parts, root).support_height(root.get_time()) if uneven else 0.0
         if _fallen(plant, pctx, pelvis, torso, verdict, ground):
             fell_at[0] = root.get_time()
             return EventStatus.ReachedTermination(diagram, "fell")
         t = root.get_time()
         if early_capture and t >= check["next"] - 1e-12:
+            due = _last_touchdown(parts, root) + verdict.capture_delay
+            if t < due - 1e-12:         # the last touchdown moved later
+                check["next"] = due
+                return EventStatus.Succeeded()
             check["next"] = t + period
             dcm, _, soles = _measured_capture(parts, pctx, t)
             if rules.early_capture(soles_polygon(plan, *soles), dcm, s_run.sim.capture_depth):
@@ -93,6 +110,12 @@ def _simulate(diagram, parts, t_end=None, html=None, meshcat=None, early_capture
     t_stop = plan.duration + s_run.sim.settle_time if t_end is None else t_end
     wall, cpu = time.perf_counter(), time.process_time()
     sim.AdvanceTo(t_stop)
+    if t_end is None and ctx.get_time() >= t_stop - 1e-9:
+        # a timeline walked later than the plan's: its end plus the settle time
+        t_walked = _walked_plan(parts, ctx).duration + s_run.sim.settle_time
+        if t_walked > t_stop + 1e-9:
+            t_stop = t_walked
+            sim.AdvanceTo(t_stop)
     wall = time.perf_counter() - wall
     parts["cpu_time"] = time.process_time() - cpu
     if vis is not None and html:

@@ -131,7 +131,7 @@ class _LeanRun:
         if self.plant.fallen(self.pctx):
             return EventStatus.ReachedTermination(self.plant, "fell")
         t = root.get_time()
-        if self.early_stop and t >= self.next_check - 1e-12:
+        if self.early_stop and t >= self.next_check - 1e-12 and self.plant.all_landed(self.pctx):
             self.next_check = t + self.s.mpc.period
             dcm, _, poly = self._dcm_and_polygon(t)
             if early_capture(poly, dcm, self.s.sim.capture_depth):

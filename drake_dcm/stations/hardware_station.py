@@ -74,7 +74,8 @@ def build_hardware(scenario, lcm=None, mpc_factory=None, add_interface_system: b
     if s.lcm.status_channel:
         for st, out in (("dcm", "desired_dcm"), ("cop", "desired_cop"),
                         ("cmp", "desired_cmp"), ("hdot", "desired_hdot"),
-                        ("footsteps", "footsteps"), ("mpc_status", "mpc_status"),
+                        ("footsteps", "footsteps"), ("timing", "mpc_timing"),
+                        ("mpc_status", "mpc_status"),
                         ("wbc_status", "wbc_status")):
             b.Connect(ctl.GetOutputPort(out), io[f"status_{st}"])
     systems = io["systems"]
@@ -88,6 +89,7 @@ def build_hardware(scenario, lcm=None, mpc_factory=None, add_interface_system: b
                 ("tau", ctl.GetOutputPort("joint_torques"), lp),
                 ("wbc_status", ctl.GetOutputPort("wbc_status"), opt.wbc_period),
                 ("mpc_status", ctl.GetOutputPort("mpc_status"), s.mpc.period),
+                ("mpc_timing", ctl.GetOutputPort("mpc_timing"), s.mpc.period),
                 *((f"mpc_{n}", ctl.GetOutputPort(n), s.mpc.period) for n in (
                     "desired_dcm", "desired_cop", "desired_cmp", "desired_hdot",
                     "footsteps"))):

@@ -148,5 +148,6 @@ def _add_loggers(b, opt, s, state, probe, ctl, push) -> dict:
     for name in ("desired_dcm", "desired_cop", "desired_cmp", "desired_hdot", "desired_h",
                  "footsteps"):
         loggers["mpc_" + name] = LogVectorOutput(ctl.GetOutputPort(name), b, period)
-    loggers["mpc_status"] = LogVectorOutput(ctl.GetOutputPort("mpc_status"), b, period)
+    for name in ("mpc_status", "mpc_timing"):
+        loggers[name] = LogVectorOutput(ctl.GetOutputPort(name), b, period)
     return loggers

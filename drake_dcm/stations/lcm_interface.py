@@ -86,7 +86,8 @@ def add_robot_lcm_interface(builder, plant, lcm, config: LcmConfig | None = None
               ``stiffness``, ``damping``, ``rearm``, ``command_wbc_status`` (the WBC's
               status, for the encoder's overrun count) and, with a status channel,
               ``status_dcm``, ``status_cop``, ``status_cmp``, ``status_hdot``,
-              ``status_footsteps``, ``status_mpc_status``, ``status_wbc_status`` (the
+              ``status_footsteps``, ``status_timing``, ``status_mpc_status``,
+              ``status_wbc_status`` (the
               status encoder's ``loop_status`` input is left for the process to set);
     and under ``"systems"`` the added systems, under ``"lcm"`` the DrakeLcm.
     """
@@ -133,7 +134,8 @@ def add_robot_lcm_interface(builder, plant, lcm, config: LcmConfig | None = None
                         st.GetInputPort("rejection_counts"))
         builder.Connect(enc.GetOutputPort("wbc_overruns"), st.GetInputPort("wbc_overruns"))
         builder.Connect(st.get_output_port(), spub.get_input_port())
-        for name in ("dcm", "cop", "cmp", "hdot", "footsteps", "mpc_status", "wbc_status"):
+        for name in ("dcm", "cop", "cmp", "hdot", "footsteps", "timing", "mpc_status",
+                     "wbc_status"):
             ports[f"status_{name}"] = st.GetInputPort(name)
         systems.update(status_encoder=st, status_publisher=spub)
     ports["systems"] = systems

@@ -35,11 +35,14 @@ def build_lipm(s: Scenario, mpc_factory=None, log: bool = True, block: int = 1,
     b = DiagramBuilder()
     tick = MpcTick(s, plan, height, mpc_factory, memoise=memoise)
     ctrl = b.AddNamedSystem("mpc", DcmMpcController(tick))
-    plant = b.AddNamedSystem("lipm", LipmPlant(s, plan, height, block=block))
+    timing = "timing" in s.mpc.mode
+    plant = b.AddNamedSystem("lipm", LipmPlant(s, plan, height, block=block, timing=timing))
     b.Connect(plant.GetOutputPort("com_state"), ctrl.GetInputPort("com_state"))
     for name in ("desired_cop", "desired_hdot"):
         b.Connect(ctrl.GetOutputPort(name), plant.GetInputPort(name))
     b.Connect(ctrl.GetOutputPort("footsteps"), plant.GetInputPort("footsteps"))
+    if timing:
+        b.Connect(ctrl.GetOutputPort("timing"), plant.GetInputPort("timing"))
     push = None
     if block == 1:
         push = b.AddNamedSystem("push", PushDisturbance(s.push.force, s.push.start, s.push.duration))
@@ -51,7 +54,7 @@ def build_lipm(s: Scenario, mpc_factory=None, log: bool = True, block: int = 1,
             loggers[name] = LogVectorOutput(plant.GetOutputPort(name), b, dt)
         loggers["force"] = LogVectorOutput(push.get_output_port(), b, dt)
         for name in ("desired_dcm", "desired_cop", "desired_cmp", "desired_hdot", "footsteps",
-                     "status"):
+                     "status", "timing"):
             loggers["mpc_" + name] = LogVectorOutput(ctrl.GetOutputPort(name), b, period)
     diagram = b.Build()
     return diagram, dict(plan=plan, height=height, controller=ctrl, plant=plant, push=push,

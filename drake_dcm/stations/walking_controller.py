@@ -18,6 +18,10 @@ k_ang_momentum (desired_h - L)`` with ``desired_hdot``, ``desired_h`` the MPC's
 (x, y) and 0 in z (so L_z is damped towards 0). ``humanoid.use_desired_h``
 False feeds ``desired_h = 0`` (pure damping of L), ``use_hdot`` False ``desired_hdot = 0``.
 
+In the modes with step timing (``timing`` in ``mpc.mode``) the swing trajectory follows
+the MPC's ``timing`` (its phases, so the WBC's contact schedule too); the estimator's
+contact state is measured, not scheduled, and follows by itself.
+
 :func:`add_walking_controller` adds one ``Diagram`` named ``controller`` to a builder
 (the HardwareStation pattern: the same subdiagram is fed by the MultibodyPlant in
 :mod:`drake_dcm.stations.humanoid_station` and by the LCM interface in
@@ -33,7 +37,8 @@ Ports of the subdiagram
           ``desired_dcm`` (3), ``desired_com`` (3), ``desired_cop`` (2),
           ``desired_cmp`` (2), ``desired_hdot`` (2), ``desired_h`` (2),
           ``footsteps`` (3 n_steps),
-          ``mpc_status`` (6): the MPC's outputs.
+          ``mpc_status`` (6), ``mpc_timing`` (2 n_steps: [liftoff, touchdown]):
+                                   the MPC's outputs.
           ``cmp_command`` (3), ``contact_schedule`` (2), ``swing_foot_target`` (12),
           ``com_state`` (6), ``sole_positions`` (6).
 """
@@ -67,12 +72,18 @@ _OUTPUTS = (
     ("desired_h", "mpc", "desired_h"),
     ("footsteps", "mpc", "footsteps"),
     ("mpc_status", "mpc", "status"),
+    ("mpc_timing", "mpc", "timing"),
     ("cmp_command", "law", "cmp_command"),
     ("contact_schedule", "swing", "contact_schedule"),
     ("swing_foot_target", "swing", "swing_foot_target"),
     ("com_state", "estimator", "com_state"),
     ("sole_positions", "estimator", "sole_positions"),
 )
+
+
+def adapts_timing(s) -> bool:
+    """Whether the scenario's MPC mode adapts the step timing."""
+    return "timing" in s.mpc.mode
 
 
 def _xy_to_xyz(gain: float) -> np.ndarray:
@@ -104,7 +115,8 @@ def add_walking_controller(builder, scenario, plant, plan, height, mpc_factory=N
     swing = b.AddNamedSystem("swing_foot", SwingFootTrajectory(
         plan, ground=s.height.ground, apex=opt.swing.apex, period=opt.wbc_period,
         touchdown_depth=opt.swing.touchdown_depth, retarget_until=opt.swing.retarget_until,
-        clearance=opt.swing.edge_clearance, limits=SwingLimits.from_scenario(s)))
+        clearance=opt.swing.edge_clearance, limits=SwingLimits.from_scenario(s),
+        timing=adapts_timing(s)))
     law = b.AddNamedSystem("dcm_tracking", DcmTrackingLaw(height, s.mpc.period, opt.dcm_gain))
     # (x, y) -> (x, y, 0): the MPC plans the horizontal momentum, the WBC damps L_z to 0
     hd3 = b.AddNamedSystem("hdot3", MatrixGain(_xy_to_xyz(1.0 if opt.use_hdot else 0.0)))
@@ -126,6 +138,8 @@ def add_walking_controller(builder, scenario, plant, plan, height, mpc_factory=N
     if opt.pin_landed_feet:
         b.Connect(est.GetOutputPort("sole_positions"), mpc.GetInputPort("feet_measured"))
     b.Connect(mpc.GetOutputPort("footsteps"), swing.GetInputPort("footsteps"))
+    if adapts_timing(s):
+        b.Connect(mpc.GetOutputPort("timing"), swing.GetInputPort("timing"))
     b.Connect(mpc.GetOutputPort("desired_dcm"), law.GetInputPort("desired_dcm"))
     b.Connect(mpc.GetOutputPort("desired_cmp"), law.GetInputPort("desired_cmp"))
     b.Connect(mpc.GetOutputPort("desired_hdot"), hd3.get_input_port())

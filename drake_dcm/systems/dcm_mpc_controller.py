@@ -15,6 +15,7 @@
     - desired_h
     - footsteps
     - status
+    - timing
 
 Input ports:
     com_state      (6)  CoM position and velocity, world [x, y, z, xd, yd, zd]
@@ -31,6 +32,8 @@ Output ports:
                          solve time s, solver iterations (active-set factorisations plus
                          ADMM iterations), solver failures, bad states, overruns (solves
                          longer than ``mpc.solver.time_limit``, when it is set)]
+    timing         (2 n) the timeline [liftoff, touchdown] per footstep, s: the plan's, or
+                         as adapted by the MPC in the modes with timing (``mpc.timing``)
 """
 from __future__ import annotations
 
@@ -55,7 +58,7 @@ def pack(out: TickOutput) -> np.ndarray:
     status = [out.status, out.solve_time, out.iterations, out.failures, out.bad_states,
               out.overruns]
     return np.concatenate([out.dcm, out.com, out.cop, out.cmp, out.hdot, out.h,
-                           out.footsteps.ravel(), status])
+                           out.footsteps.ravel(), status, out.timing])
 
 
 class DcmMpcController(LeafSystem):
@@ -111,7 +114,8 @@ class DcmMpcController(LeafSystem):
         self._memo = None            # (state, inputs bytes, step result) of the last step
         offset = 0
         deps = {self.discrete_state_ticket(self._state)}
-        for name, size in _FIELDS + (("footsteps", 3 * n_steps), ("status", STATUS_SIZE)):
+        for name, size in _FIELDS + (("footsteps", 3 * n_steps), ("status", STATUS_SIZE),
+                                     ("timing", 2 * n_steps)):
             sl = slice(offset, offset + size)
             self.DeclareVectorOutputPort(
                 name, size, lambda ctx, out, sl=sl: out.SetFromVector(

@@ -20,11 +20,15 @@ swing-reach rule of :mod:`drake_dcm.model.swing_reach`, the MPC's own bound).
 
 Input ports:
     desired_cop (2), desired_hdot (2: Hdot_x, Hdot_y, N.m), footsteps (3 n),
-    external_force (3, N, world; z ignored)
+    external_force (3, N, world; z ignored), and with ``timing`` (the MPC adapts the step
+    timing) timing (2 n: the timeline [liftoff, touchdown] per footstep, s)
 Output ports:
     com_state (6: x, y, z, xd, yd, zd), cop (2), cmp (2), hdot (2), angular_momentum (2),
     feet (6: left xyz, right xyz foot centres, NaN while in the air),
     fallen (2: flag, time of the fall or -1)
+With ``timing`` the phases follow the timeline read at each step: a footstep lifts off
+and lands at its time as last commanded; a time that has passed is never changed (the
+plant keeps the timeline it walked in its state).
 A fall is declared when the CoM leaves the support polygon by more than
 ``fall_com_margin``; the state then stops changing.
 
@@ -48,7 +52,7 @@ import numpy as np
 from pydrake.systems.framework import BasicVector, LeafSystem
 
 from drake_dcm.model.dynamics import cmp_rates_xy, hdot_xy
-from drake_dcm.model.gait import FootstepPlan, closest_point, polygon_edges
+from drake_dcm.model.gait import FootstepPlan, closest_point, polygon_edges, walked_timeline
 from drake_dcm.model.height import HeightPlan
 from drake_dcm.model.swing_reach import (SwingLimits, SwingState, clip_to_reach,
                                          previous_same_side, reach_interval)
@@ -90,7 +94,7 @@ class LipmPlant(LeafSystem):
     and the pendulum's constants, are caches (functions of the state and the plan)."""
 
     def __init__(self, s: Scenario, plan: FootstepPlan, height: HeightPlan, com0=None,
-                 block: int = 1):
+                 block: int = 1, timing: bool = False):
         super().__init__()
         if block < 1 or (block > 1 and abs(s.mpc.period - block * s.sim.plant_period) > 1e-12):
             raise ValueError(f"block: must be 1 or mpc.period / plant_period, got {block}")
@@ -103,8 +107,12 @@ class LipmPlant(LeafSystem):
         self._hdot_in = self.DeclareVectorInputPort("desired_hdot", 2)
         self._steps_in = self.DeclareVectorInputPort("footsteps", 3 * plan.n_steps)
         self._force_in = self.DeclareVectorInputPort("external_force", 3)
-        x0 = np.zeros(NFIX + 3 * self.nf + SWING)
+        self._timing_in = self.DeclareVectorInputPort("timing", 2 * plan.n_steps) \
+            if timing else None
+        x0 = np.zeros(NFIX + 3 * self.nf + SWING + 2 * plan.n_steps)
         self._sw = NFIX + 3 * self.nf
+        self._tim = self._sw + SWING          # the timeline walked [liftoff, touchdown]
+        x0[self._tim:] = plan.timing
         x0[self._sw] = -1.0
         ref0 = plan.cop_reference(0.0)
         x0[COM] = ref0 if com0 is None else com0
@@ -116,8 +124,8 @@ class LipmPlant(LeafSystem):
         if block == 1:
             self.DeclarePeriodicDiscreteUpdateEvent(self.dt, 0.0, self._update)
         else:
-            # the command of the last event: cop (2), hdot (2), footsteps (3 n)
-            self._held = self.DeclareDiscreteState(4 + 3 * plan.n_steps)
+            # the command of the last event: cop (2), hdot (2), footsteps (3 n), timing (2 n)
+            self._held = self.DeclareDiscreteState(4 + (5 if timing else 3) * plan.n_steps)
             self._push = self.DeclareNumericParameter(BasicVector(force3(s.push.force)))
             self.DeclareInitializationDiscreteUpdateEvent(self._hold_command)
             self.DeclarePeriodicDiscreteUpdateEvent(block * self.dt, self.dt, self._update_block)
@@ -131,7 +139,7 @@ class LipmPlant(LeafSystem):
         self.DeclareVectorOutputPort("feet", 6, self._calc_feet, prerequisites_of_calc=deps)
         self._poly_key, self._poly = None, None
         self._pendulum_const = None
-        self._touchdown = plan.touchdown.tolist()
+        self._plans = {}            # the plan on each timeline walked (a cache)
         r = s.robot
         self._hdot_max, self._h_max, self._fall_margin = r.hdot_max, r.h_max, s.sim.fall_com_margin
         self._uneven = plan.uneven
@@ -143,12 +151,43 @@ class LipmPlant(LeafSystem):
     def _xv(self, ctx):
         return ctx.get_discrete_state(self._x).value()
 
+    def _plan(self, x) -> FootstepPlan:
+        """The plan on the timeline walked (in the state ``x``)."""
+        if self._timing_in is None:
+            return self.plan
+        key = tuple(x[self._tim:])
+        hit = self._plans.get(key)
+        if hit is None:
+            n = self.plan.n_steps
+            hit = self.plan.with_timing(key[:n], key[n:])
+            if len(self._plans) >= 64:
+                self._plans.clear()
+            self._plans[key] = hit
+        return hit
+
+    def _take_timing(self, t, x, tau) -> bool:
+        """The commanded timeline ``tau`` into the state ``x`` (in place), but for the
+        times already passed at t (and non-finite entries); whether it changed."""
+        b = self._tim
+        new = walked_timeline(x[b:], tau, t).tolist()
+        if new == x[b:]:
+            return False
+        x[b:] = new
+        return True
+
+    def _touchdown_of(self, x, j) -> float:
+        return x[self._tim + self.plan.n_steps + j]
+
     def footholds(self, x):
         return np.asarray(x[NFIX:NFIX + 2 * self.nf]).reshape(self.nf, 2)
 
     def placed(self, x) -> np.ndarray:
         """Per foothold, whether it is placed (1.0; the two initial feet are)."""
         return np.asarray(x[NFIX + 2 * self.nf:NFIX + 3 * self.nf])
+
+    def all_landed(self, ctx) -> bool:
+        """Whether every footstep is placed."""
+        return bool(np.all(self.placed(self._xv(ctx))[2:]))
 
     def fallen(self, ctx) -> bool:
         return self._xv(ctx)[12] > 0.5
@@ -160,9 +199,10 @@ class LipmPlant(LeafSystem):
     def _support(self, t, x):
         """(polygon, its :func:`polygon_edges`) at t. It changes only with the phase and
         the footholds, so it is rebuilt only when they change."""
-        key = (self.plan.phase_index(t), tuple(x[NFIX:NFIX + 2 * self.nf]))
+        plan = self._plan(x)
+        key = (plan.phase_index(t), tuple(x[NFIX:NFIX + 2 * self.nf]), plan)
         if key != self._poly_key:
-            poly = self.plan.support_polygon(t, self.footholds(x))
+            poly = plan.support_polygon(t, self.footholds(x))
             self._poly_key, self._poly = key, (poly, polygon_edges(poly))
         return self._poly
 
@@ -192,7 +232,7 @@ class LipmPlant(LeafSystem):
         x, t = self._xv(ctx), ctx.get_time()
         feet = np.full(6, np.nan)
         pos = self.footholds(x)
-        for k, idx in enumerate(self.plan.feet_on_ground(t)):
+        for k, idx in enumerate(self._plan(x).feet_on_ground(t)):
             if idx is not None:
                 feet[3 * k:3 * k + 2] = pos[idx]
                 feet[3 * k + 2] = self.plan.heights[idx]
@@ -204,8 +244,8 @@ class LipmPlant(LeafSystem):
         are read only then."""
         nf, plan = self.nf, self.plan
         steps = None
-        for j, td in enumerate(self._touchdown):
-            if not x[NFIX + 2 * nf + 2 + j] and td <= t + 1e-9:
+        for j in range(plan.n_steps):
+            if not x[NFIX + 2 * nf + 2 + j] and self._touchdown_of(x, j) <= t + 1e-9:
                 if steps is None:
                     steps = read_steps()
                 px, py = steps[3 * j], steps[3 * j + 1]
@@ -222,7 +262,9 @@ class LipmPlant(LeafSystem):
         if x[12] > 0.5:
             return
         t = ctx.get_time()
-        landed = self._land_feet(lambda: self._steps_in.Eval(ctx).tolist(), t, x)
+        retimed = self._timing_in is not None and \
+            self._take_timing(t, x, self._timing_in.Eval(ctx).tolist())
+        landed = self._land_feet(lambda: self._steps_in.Eval(ctx).tolist(), t, x) or retimed
         if self._limits is not None:
             tick = round(t / self._tick) * self._tick
             if abs(t - tick) < 1e-9:
@@ -236,8 +278,9 @@ class LipmPlant(LeafSystem):
             out[:NFIX] = x[:NFIX]
 
     def _command(self, ctx) -> list:
-        return (self._cop_in.Eval(ctx).tolist() + self._hdot_in.Eval(ctx).tolist()
-                + self._steps_in.Eval(ctx).tolist())
+        cmd = (self._cop_in.Eval(ctx).tolist() + self._hdot_in.Eval(ctx).tolist()
+               + self._steps_in.Eval(ctx).tolist())
+        return cmd if self._timing_in is None else cmd + self._timing_in.Eval(ctx).tolist()
 
     def _hold_command(self, ctx, dstate):
         dstate.get_mutable_value(self._held)[:] = self._command(ctx)
@@ -260,19 +303,23 @@ class LipmPlant(LeafSystem):
         zero = [0.0, 0.0, 0.0]
         # The support polygon changes with the phase and at a touchdown only: per phase
         # index, until a foot lands.
-        phase_index, edges = self.plan.phase_index, {}
+        edges = {}
 
         def support(tt):
-            i = phase_index(tt)
+            i = self._plan(x).phase_index(tt)
             e = edges.get(i)
             if e is None:
                 e = edges[i] = self._support(tt, x)[1]
             return e
         due = self._next_touchdown(x)
+        timed = 4 + 3 * self.plan.n_steps
         for j in range(K):
             # the step times as the framework computes periodic event times (i * dt)
             t = float(first + j) * dt
             cmd = held if j == 0 else now
+            if self._timing_in is not None and self._take_timing(t, x, cmd[timed:]):
+                edges.clear()
+                due = self._next_touchdown(x)
             if due <= t + 1e-9:           # (_land_feet's test, for the next foot only)
                 self._land_feet(lambda c=cmd: c[4:], t, x)
                 edges.clear()
@@ -287,7 +334,7 @@ class LipmPlant(LeafSystem):
 
     def _cop_height(self, t, x, cx, cy) -> float:
         """The height of the CoP (cx, cy) on the support at t (uneven terrain)."""
-        sup = self.plan.support(t)
+        sup = self._plan(x).support(t)
         hts = self.plan.heights
         if len(sup) == 1 or hts[sup[0]] == hts[sup[-1]]:
             return float(hts[sup[0]])
@@ -306,7 +353,8 @@ class LipmPlant(LeafSystem):
     def _reach_clip(self, x, j, px, py) -> tuple[float, float]:
         """(px, py) within the reach of the swing foot's state (x) of footstep j."""
         sw = self._swing_state(x)
-        lo, hi = reach_interval(sw.x, sw.v, sw.a, self._touchdown[j] - sw.t, self._limits)
+        lo, hi = reach_interval(sw.x, sw.v, sw.a, self._touchdown_of(x, j) - sw.t,
+                                self._limits)
         if lo[0] <= px <= hi[0] and lo[1] <= py <= hi[1]:
             return px, py
         return tuple(clip_to_reach([px, py], lo, hi).tolist())
@@ -316,7 +364,7 @@ class LipmPlant(LeafSystem):
         tick along the path to the footstep commanded over that tick (``read_steps()``),
         clipped to its reach; at rest on its foothold at lift-off; none once landed.
         Returns whether the state changed."""
-        b, plan = self._sw, self.plan
+        b, plan = self._sw, self._plan(x)
         j = int(x[b])
         changed = False
         if j >= 0 and x[NFIX + 2 * self.nf + 2 + j]:
@@ -326,7 +374,8 @@ class LipmPlant(LeafSystem):
             steps = read_steps()
             px, py = self._reach_clip(x, j, steps[3 * j], steps[3 * j + 1])
             if math.isfinite(px) and math.isfinite(py):
-                sw = self._swing_state(x).advance(np.array([px, py]), self._touchdown[j], t)
+                sw = self._swing_state(x).advance(np.array([px, py]),
+                                                  self._touchdown_of(x, j), t)
                 x[b + 1:b + 8] = [sw.t, *sw.x.tolist(), *sw.v.tolist(), *sw.a.tolist()]
                 changed = True
         if j < 0:
@@ -342,9 +391,9 @@ class LipmPlant(LeafSystem):
     def _next_touchdown(self, x) -> float:
         """The touchdown time of the first footstep not latched yet (inf: none left)."""
         base = NFIX + 2 * self.nf + 2
-        for j, td in enumerate(self._touchdown):
+        for j in range(self.plan.n_steps):
             if not x[base + j]:
-                return td
+                return self._touchdown_of(x, j)
         return math.inf
 
     def _step(self, t, x, cop, hdot, force, support) -> None:

@@ -38,14 +38,26 @@ motion is confined to [sigma0, sigma1] of the swing and the height change to
 (lift first and move over a step up, move first and descend from a step down). The
 profile is planned once per footstep from the plan (the end point still moves with the
 MPC's footstep).
+
+With a ``timing`` input (the MPC adapts the step timing) the phases come from the plan on
+the timeline walked, [liftoff_j, touchdown_j] per footstep, kept in the state: each latch
+takes the commanded timeline but for the times already passed (:func:`walked_timeline`),
+so a foot lifted stays lifted and a landed one stays landed. A swing whose touchdown T
+moves at t_c, at phase s_c, continues on the clock
+
+    s(t) = s_c + (1 - s_c) (t - t_c) / (T - t_c)
+
+(continuous in t, s = 1 at the new touchdown), and with the swing-reach rule its
+horizontal path is re-planned from the latched swing state to land at T.
 """
 from __future__ import annotations
+
 
 import numpy as np
 from pydrake.common.value import AbstractValue
 from pydrake.systems.framework import LeafSystem, ValueProducer
 
-from drake_dcm.model.gait import FootstepPlan
+from drake_dcm.model.gait import FootstepPlan, walked_timeline
 from drake_dcm.model.height import smoothstep5
 from drake_dcm.model.swing_reach import (SwingState, clip_to_reach, evaluate, reach_interval,
                                          within_reach)
@@ -168,6 +180,7 @@ class SwingFootTrajectory(LeafSystem):
         input_ports:
         - footsteps
         - feet_measured (optional)
+        - timing (with ``timing``)
         output_ports:
         - swing_foot_target
         - contact_schedule
@@ -178,6 +191,8 @@ class SwingFootTrajectory(LeafSystem):
       ``feet_measured``   (6) optional: left, right sole-centre positions, world. If
                           connected, a stance foot's (and so the lift-off) position is
                           the measured one; otherwise the foothold the foot stands on.
+      ``timing``          (2 n) only with ``timing``: the MPC's timeline [liftoff,
+                          touchdown] per footstep, s (the module docstring).
     Output ports
       ``swing_foot_target``  (12) left pos (3), vel (3), right pos (3), vel (3), world;
                              never NaN (a non-finite target holds the latched feet).
@@ -190,7 +205,8 @@ class SwingFootTrajectory(LeafSystem):
     tracking each foot while it is in stance and frozen while it swings, the
     swing end point (3), frozen after the phase ``retarget_until``, and with ``limits``
     the swing target's horizontal state (8: footstep, time, position, velocity and
-    acceleration in x, y; footstep -1 while no swing is under way).
+    acceleration in x, y; footstep -1 while no swing is under way); with ``timing`` the
+    timeline walked (2 n) and the clock of a retimed swing (3: footstep or -1, t_c, s_c).
 
     Args:
       plan: the :class:`~drake_dcm.model.gait.FootstepPlan` (timing and sides).
@@ -207,16 +223,19 @@ class SwingFootTrajectory(LeafSystem):
       limits: the swing-reach rule's :class:`~drake_dcm.model.swing_reach.SwingLimits`
         (None or inactive: the path of the phase alone). A footstep with a terrain path
         keeps that path.
+      timing: declare the ``timing`` input and walk its timeline (False: the plan's).
 
     The terrain paths of the footsteps (:func:`terrain_profile`, from the plan) are a
     cache derived from the plan. The reach of the latched swing state and the path from
     it at the context's time are cache entries of the context, computed once for the
-    target output and the latch at the same time.
+    target output and the latch at the same time. With ``timing`` the plan on the timeline
+    walked is a cache entry of the state (the plans themselves memoised per timeline).
     """
 
     def __init__(self, plan: FootstepPlan, ground: float = 0.0, apex: float = 0.06,
                  period: float = 1e-3, touchdown_depth: float = 0.0,
-                 retarget_until: float = 1.0, clearance: float = 0.03, limits=None):
+                 retarget_until: float = 1.0, clearance: float = 0.03, limits=None,
+                 timing: bool = False):
         super().__init__()
         self.limits = limits if limits is not None and limits.active else None
         self.plan, self.ground, self.apex = plan, float(ground), float(apex)
@@ -226,12 +245,22 @@ class SwingFootTrajectory(LeafSystem):
         n = plan.n_steps
         self._steps_port = self.DeclareVectorInputPort("footsteps", 3 * n)
         self._feet_port = self.DeclareVectorInputPort("feet_measured", 6)
+        self._timing_port = self.DeclareVectorInputPort("timing", 2 * n) if timing else None
         z0 = plan.heights[:2] if plan.uneven or not plan.terrain.flat else (self.ground,) * 2
         init = np.array([plan.nominal[0][0], plan.nominal[0][1], z0[0],
                          plan.nominal[1][0], plan.nominal[1][1], z0[1],
                          0.0, 0.0, 0.0, -1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0])
+        self._tim = len(init)          # with timing: the timeline walked, then the clock
+        if timing:
+            init = np.concatenate([init, plan.timing, [-1.0, 0.0, 0.0]])
         self._profiles = self._terrain_profiles()
         self._xd = self.DeclareDiscreteState(init)
+        self._plans = {}               # the plan per timeline walked (a memo)
+        self._walked = None if not timing else self.DeclareCacheEntry(
+            "plan walked", ValueProducer(
+                allocate=lambda: AbstractValue.Make(plan),
+                calc=lambda c, v: v.set_value(self._walked_plan(c))),
+            prerequisites_of_calc={self.discrete_state_ticket(self._xd)})
         self.DeclarePeriodicDiscreteUpdateEvent(period, 0.0, self._latch)
         # the latch and the target output both need the stance positions at the same
         # time and state: computed once
@@ -256,8 +285,10 @@ class SwingFootTrajectory(LeafSystem):
                                    self.input_port_ticket(self._steps_port.get_index())})
         self.DeclareVectorOutputPort("swing_foot_target", 12, self._calc_target,
                                      prerequisites_of_calc={self.all_sources_ticket()})
+        sched = {self.time_ticket()} | (
+            {self.discrete_state_ticket(self._xd)} if timing else set())
         self.DeclareVectorOutputPort("contact_schedule", 2, self._calc_schedule,
-                                     prerequisites_of_calc={self.time_ticket()})
+                                     prerequisites_of_calc=sched)
         self.DeclareVectorOutputPort("contact_patches", 8, self._calc_patches,
                                      prerequisites_of_calc={self.all_sources_ticket()})
         # side index (0 left, 1 right) of each foothold
@@ -265,6 +296,51 @@ class SwingFootTrajectory(LeafSystem):
         self._initial_feet = init[:6].reshape(2, 3).copy()
 
     # ------------------------------------------------------------ helpers
+    def _walked_plan(self, context) -> FootstepPlan:
+        """The plan on the timeline walked in the context's state (memoised)."""
+        n = self.plan.n_steps
+        key = tuple(context.get_discrete_state(self._xd).value()[self._tim:self._tim + 2 * n])
+        hit = self._plans.get(key)
+        if hit is None:
+            if len(self._plans) >= 64:
+                self._plans.clear()
+            hit = self._plans[key] = self.plan.with_timing(key[:n], key[n:])
+        return hit
+
+    def plan_of(self, context) -> FootstepPlan:
+        """The plan the context walks: with ``timing`` on its timeline walked."""
+        return self.plan if self._walked is None else self._walked.Eval(context)
+
+    def _touchdown(self, context, j) -> float:
+        return float(self.plan_of(context).touchdown[j])
+
+    def _retimed(self, context, t, ph) -> np.ndarray:
+        """The timeline walked and the swing clock (2 n + 3) after the latch at t: the
+        commanded timeline taken (:func:`walked_timeline`); a swing under way whose
+        touchdown moves gets the clock (j, t, s(t)) of the module docstring."""
+        n, b = self.plan.n_steps, self._tim
+        z = context.get_discrete_state(self._xd).value()
+        old = np.array(z[b:b + 2 * n])
+        new = walked_timeline(old, self._timing_port.Eval(context), t)
+        clock = np.array(z[b + 2 * n:b + 2 * n + 3])
+        j = ph.step
+        if j >= 0 and len(ph.support) == 1 and new[n + j] != old[n + j]:
+            clock = np.array([float(j), t, self._swing_s(context, ph, t)[0]])
+        return np.concatenate([new, clock])
+
+    def _swing_s(self, context, ph, t):
+        """(s, T) of the single support ``ph`` at t: the swing phase and the duration
+        with ds/dt = 1 / T; s = (t - liftoff) / (touchdown - liftoff) but on a retimed
+        swing's clock (the module docstring)."""
+        T = max(ph.t1 - ph.t0, 1e-6)
+        if self._walked is not None:
+            c = context.get_discrete_state(self._xd).value()[self._tim + 2 * self.plan.n_steps:]
+            if int(c[0]) == ph.step:
+                tc, sc = float(c[1]), float(c[2])
+                T = max((ph.t1 - tc) / max(1.0 - sc, 1e-6), 1e-6)
+                return float(np.clip(sc + (t - tc) / T, 0.0, 1.0)), T
+        return float(np.clip((t - ph.t0) / T, 0.0, 1.0)), T
+
     def _terrain_profiles(self) -> list:
         """Per footstep: its :func:`terrain_profile` (None: the plain path), planned from
         the foothold the foot leaves to the footstep, as planned."""
@@ -298,7 +374,7 @@ class SwingFootTrajectory(LeafSystem):
     def _calc_stance(self, context, t):
         """Per foot: the position a stance foot holds (measured if connected)."""
         fh = self._footholds(context)
-        on = self.plan.feet_on_ground(t)
+        on = self.plan_of(context).feet_on_ground(t)
         out = np.array(context.get_discrete_state(self._xd).value()[:6]).reshape(2, 3)
         if self._feet_port.HasValue(context):
             meas = np.asarray(self._feet_port.Eval(context)).reshape(2, 3)
@@ -316,15 +392,17 @@ class SwingFootTrajectory(LeafSystem):
         t = context.get_time()
         out, _, fh = self._stance_positions(context)
         tgt = np.array(context.get_discrete_state(self._xd).value()[6:9])
-        ph = self.plan.phase(t)
+        ph = self.plan_of(context).phase(t)
         if ph.step >= 0 and len(ph.support) == 1:
-            if self._phase_s(ph, t) <= self.retarget_until:
+            if self._swing_s(context, ph, t)[0] <= self.retarget_until:
                 tgt = fh[2 + ph.step]
         swing = np.array(context.get_discrete_state(self._xd).value()[9:17])
         if self.limits is not None:
             swing = self._swing_latch(context, t, ph, out)
-        discrete_state.get_mutable_vector(self._xd).SetFromVector(
-            np.concatenate([out.ravel(), tgt, swing]))
+        parts = [out.ravel(), tgt, swing]
+        if self._walked is not None:
+            parts.append(self._retimed(context, t, ph))
+        discrete_state.get_mutable_vector(self._xd).SetFromVector(np.concatenate(parts))
 
     def _end_point(self, context, fh, j, s):
         """The swing end point at phase s: the MPC's footstep, or the one latched at
@@ -343,13 +421,14 @@ class SwingFootTrajectory(LeafSystem):
         sw = self._swing_state(context)
         if sw.step < 0:
             return ()
-        return reach_interval(sw.x, sw.v, sw.a, self.plan.touchdown[sw.step] - sw.t,
+        return reach_interval(sw.x, sw.v, sw.a, self._touchdown(context, sw.step) - sw.t,
                               self.limits)
 
     def _reached(self, context, sw, p):
         """p (2,) within the reach of the latched swing state sw (the context's, of the
         step under way); the reach itself only where p may be outside it."""
-        if within_reach(sw.x, sw.v, sw.a, p, self.plan.touchdown[sw.step] - sw.t, self.limits):
+        if within_reach(sw.x, sw.v, sw.a, p, self._touchdown(context, sw.step) - sw.t,
+                        self.limits):
             return np.array(p[:2], dtype=float)
         lo, hi = self._reach.Eval(context)
         return clip_to_reach(p, lo, hi)
@@ -366,7 +445,7 @@ class SwingFootTrajectory(LeafSystem):
         if not np.all(np.isfinite(p)):
             return ()
         return (p, *evaluate(sw.x, sw.v, sw.a, self._reached(context, sw, p),
-                             self.plan.touchdown[sw.step] - sw.t, t - sw.t))
+                             self._touchdown(context, sw.step) - sw.t, t - sw.t))
 
     def _path_to(self, context, sw, p, t):
         """Position, velocity and acceleration at t (the context's) along the path from
@@ -375,7 +454,7 @@ class SwingFootTrajectory(LeafSystem):
         if path and np.array_equal(path[0], p):
             return path[1:]
         return evaluate(sw.x, sw.v, sw.a, self._reached(context, sw, p),
-                        self.plan.touchdown[sw.step] - sw.t, t - sw.t)
+                        self._touchdown(context, sw.step) - sw.t, t - sw.t)
 
     def _swing_latch(self, context, t, ph, lift):
         """The swing target's horizontal state at t (8): at rest at the lift-off
@@ -391,29 +470,23 @@ class SwingFootTrajectory(LeafSystem):
             sw = SwingState.at_rest(j, t, lift[i])
         elif t > sw.t:
             fh = self._footholds(context)
-            p = self._end_point(context, fh, j, self._phase_s(ph, sw.t))
+            p = self._end_point(context, fh, j, self._swing_s(context, ph, sw.t)[0])
             if np.all(np.isfinite(p[:2])):
                 sw = SwingState(j, float(t), *self._path_to(context, sw, p[:2], t))
         return np.concatenate([[float(sw.step), sw.t], sw.x, sw.v, sw.a])
-
-    @staticmethod
-    def _phase_s(ph, t):
-        T = max(ph.t1 - ph.t0, 1e-6)
-        return float(np.clip((t - ph.t0) / T, 0.0, 1.0))
 
     # ------------------------------------------------------------ outputs
     def targets(self, context) -> np.ndarray:
         t = context.get_time()
         stance, on, fh = self._stance_positions(context)
         out = np.zeros(12)
-        ph = self.plan.phase(t)
+        ph = self.plan_of(context).phase(t)
         for i in range(2):
             if on[i] is not None or ph.step < 0 or len(ph.support) != 1:
                 out[6 * i:6 * i + 3] = stance[i]
                 continue
             j = ph.step
-            T = max(ph.t1 - ph.t0, 1e-6)
-            s = float(np.clip((t - ph.t0) / T, 0.0, 1.0))
+            s, T = self._swing_s(context, ph, t)
             p1 = self._end_point(context, fh, j, s)
             p1[2] -= self.depth
             if self._profiles[j] is not None:
@@ -446,5 +519,5 @@ class SwingFootTrajectory(LeafSystem):
         output.SetFromVector(out)
 
     def _calc_schedule(self, context, output):
-        on = self.plan.feet_on_ground(context.get_time())
+        on = self.plan_of(context).feet_on_ground(context.get_time())
         output.SetFromVector(np.array([0.0 if o is None else 1.0 for o in on]))

@@ -13,11 +13,11 @@ class controller_status_t(object):
     World frame, SI units.
     """
 
-    __slots__ = ["utime", "seq", "dcm", "cop", "cmp", "hdot", "num_footsteps", "footsteps", "mpc_status", "mpc_solve_time", "wbc_status", "wbc_solve_time", "watchdog_state", "dropped_out_of_order", "rejected_malformed", "rejected_nan", "rejected_joint_mismatch", "rejected_wrong_type", "rejected_truncated", "rejected_oversized", "mpc_overruns", "wbc_overruns", "loop_overruns", "loop_lag"]
+    __slots__ = ["utime", "seq", "dcm", "cop", "cmp", "hdot", "num_footsteps", "footsteps", "liftoff", "touchdown", "next_touchdown", "mpc_status", "mpc_solve_time", "wbc_status", "wbc_solve_time", "watchdog_state", "dropped_out_of_order", "rejected_malformed", "rejected_nan", "rejected_joint_mismatch", "rejected_wrong_type", "rejected_truncated", "rejected_oversized", "mpc_overruns", "wbc_overruns", "loop_overruns", "loop_lag"]
 
-    __typenames__ = ["int64_t", "int64_t", "double", "double", "double", "double", "int32_t", "double", "int8_t", "double", "int8_t", "double", "int8_t", "int32_t", "int32_t", "int32_t", "int32_t", "int32_t", "int32_t", "int32_t", "int32_t", "int32_t", "int32_t", "double"]
+    __typenames__ = ["int64_t", "int64_t", "double", "double", "double", "double", "int32_t", "double", "double", "double", "double", "int8_t", "double", "int8_t", "double", "int8_t", "int32_t", "int32_t", "int32_t", "int32_t", "int32_t", "int32_t", "int32_t", "int32_t", "int32_t", "int32_t", "double"]
 
-    __dimensions__ = [None, None, [3], [2], [2], [2], None, ["num_footsteps", 3], None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None]
+    __dimensions__ = [None, None, [3], [2], [2], [2], None, ["num_footsteps", 3], ["num_footsteps"], ["num_footsteps"], None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None, None]
 
     def __init__(self):
         self.utime = 0
@@ -62,6 +62,22 @@ class controller_status_t(object):
         """
         adjusted footstep plan, [x y z] per footstep, m
         LCM Type: double[num_footsteps][3]
+        """
+
+        self.liftoff = []
+        """
+        the step timeline the MPC plans (adapted in the modes with step timing), controller
+        time, s: lift-off and touchdown per footstep
+        LCM Type: double[num_footsteps]
+        """
+
+        self.touchdown = []
+        """ LCM Type: double[num_footsteps] """
+        self.next_touchdown = 0.0
+        """
+        the planned touchdown of the next footstep (the first touchdown after utime),
+        controller time, s; -1 when every footstep has landed
+        LCM Type: double
         """
 
         self.mpc_status = 0
@@ -178,7 +194,9 @@ class controller_status_t(object):
         buf.write(struct.pack(">i", self.num_footsteps))
         for i0 in range(self.num_footsteps):
             buf.write(struct.pack('>3d', *self.footsteps[i0][:3]))
-        buf.write(struct.pack(">bdbdbiiiiiiiiiid", self.mpc_status, self.mpc_solve_time, self.wbc_status, self.wbc_solve_time, self.watchdog_state, self.dropped_out_of_order, self.rejected_malformed, self.rejected_nan, self.rejected_joint_mismatch, self.rejected_wrong_type, self.rejected_truncated, self.rejected_oversized, self.mpc_overruns, self.wbc_overruns, self.loop_overruns, self.loop_lag))
+        buf.write(struct.pack('>%dd' % self.num_footsteps, *self.liftoff[:self.num_footsteps]))
+        buf.write(struct.pack('>%dd' % self.num_footsteps, *self.touchdown[:self.num_footsteps]))
+        buf.write(struct.pack(">dbdbdbiiiiiiiiiid", self.next_touchdown, self.mpc_status, self.mpc_solve_time, self.wbc_status, self.wbc_solve_time, self.watchdog_state, self.dropped_out_of_order, self.rejected_malformed, self.rejected_nan, self.rejected_joint_mismatch, self.rejected_wrong_type, self.rejected_truncated, self.rejected_oversized, self.mpc_overruns, self.wbc_overruns, self.loop_overruns, self.loop_lag))
 
     @staticmethod
     def decode(data: bytes):
@@ -202,13 +220,15 @@ class controller_status_t(object):
         self.footsteps = []
         for i0 in range(self.num_footsteps):
             self.footsteps.append(struct.unpack('>3d', buf.read(24)))
-        self.mpc_status, self.mpc_solve_time, self.wbc_status, self.wbc_solve_time, self.watchdog_state, self.dropped_out_of_order, self.rejected_malformed, self.rejected_nan, self.rejected_joint_mismatch, self.rejected_wrong_type, self.rejected_truncated, self.rejected_oversized, self.mpc_overruns, self.wbc_overruns, self.loop_overruns, self.loop_lag = struct.unpack(">bdbdbiiiiiiiiiid", buf.read(67))
+        self.liftoff = struct.unpack('>%dd' % self.num_footsteps, buf.read(self.num_footsteps * 8))
+        self.touchdown = struct.unpack('>%dd' % self.num_footsteps, buf.read(self.num_footsteps * 8))
+        self.next_touchdown, self.mpc_status, self.mpc_solve_time, self.wbc_status, self.wbc_solve_time, self.watchdog_state, self.dropped_out_of_order, self.rejected_malformed, self.rejected_nan, self.rejected_joint_mismatch, self.rejected_wrong_type, self.rejected_truncated, self.rejected_oversized, self.mpc_overruns, self.wbc_overruns, self.loop_overruns, self.loop_lag = struct.unpack(">dbdbdbiiiiiiiiiid", buf.read(75))
         return self
 
     @staticmethod
     def _get_hash_recursive(parents):
         if controller_status_t in parents: return 0
-        tmphash = (0xaca2b3038433249d) & 0xffffffffffffffff
+        tmphash = (0xa31782b00ed486e6) & 0xffffffffffffffff
         tmphash  = (((tmphash<<1)&0xffffffffffffffff) + (tmphash>>63)) & 0xffffffffffffffff
         return tmphash
     _packed_fingerprint = None

@@ -22,7 +22,7 @@ class ControllerStatusEncoder(ValidatingMixin, LeafSystem):
     .. pydrake_system::
 
         name: ControllerStatusEncoder
-        input_ports: [dcm, cop, cmp, hdot, footsteps, mpc_status, wbc_status,
+        input_ports: [dcm, cop, cmp, hdot, footsteps, timing, mpc_status, wbc_status,
                       watchdog_tripped, rejection_counts, wbc_overruns, loop_status]
         output_ports: [lcm_message]
 
@@ -30,6 +30,9 @@ class ControllerStatusEncoder(ValidatingMixin, LeafSystem):
     is sent as 0)
       ``dcm`` (3), ``cop`` (2), ``cmp`` (2), ``hdot`` (2; a 3-vector port may be
       sliced by the caller), ``footsteps`` (3 n_footsteps, [x y z] per step),
+      ``timing`` (2 n_footsteps, the MPC's [liftoff, touchdown] per step, s; unconnected:
+      zeros), sent as ``liftoff``, ``touchdown`` and ``next_touchdown`` = the first
+      touchdown later than the message's time (-1: none),
       ``mpc_status`` (the DcmMpcController ``status`` layout: code, solve time, ...,
       overruns), ``wbc_status`` (the WholeBodyController ``status`` layout: solve_ok,
       solve time, ...; sent as 0 ok / 1 failed), ``watchdog_tripped`` (1),
@@ -47,7 +50,8 @@ class ControllerStatusEncoder(ValidatingMixin, LeafSystem):
         self.n_footsteps, self.period = int(n_footsteps), float(period)
         self._ports = {name: self.DeclareVectorInputPort(name, size) for name, size in (
             ("dcm", 3), ("cop", 2), ("cmp", 2), ("hdot", 2),
-            ("footsteps", 3 * self.n_footsteps), ("mpc_status", MPC_STATUS_SIZE),
+            ("footsteps", 3 * self.n_footsteps), ("timing", 2 * self.n_footsteps),
+            ("mpc_status", MPC_STATUS_SIZE),
             ("wbc_status", WBC_STATUS_SIZE),
             ("watchdog_tripped", 1), ("rejection_counts", N_KINDS), ("wbc_overruns", 1),
             ("loop_status", 2))}
@@ -62,6 +66,16 @@ class ControllerStatusEncoder(ValidatingMixin, LeafSystem):
         v = np.array(self._optional(port, context, default), float)
         return np.where(np.isfinite(v), v, 0.0)
 
+    def _timeline(self, context) -> tuple[list, list, float]:
+        """(liftoff, touchdown, next touchdown) of the ``timing`` input at the context's
+        time; the next touchdown -1 without one ahead (or without the input)."""
+        n = self.n_footsteps
+        tau = self._in(context, "timing", np.zeros(2 * n))
+        td = tau[n:]
+        ahead = td[td > context.get_time() + 1e-9] if self._ports["timing"].HasValue(context) \
+            else td[:0]
+        return tau[:n].tolist(), td.tolist(), float(ahead.min()) if len(ahead) else -1.0
+
     def _on_tick(self, context, state):
         prev = self._mem(context).msg
         m = controller_status_t()
@@ -73,6 +87,7 @@ class ControllerStatusEncoder(ValidatingMixin, LeafSystem):
         steps = self._in(context, "footsteps", np.zeros(3 * self.n_footsteps))
         m.num_footsteps = self.n_footsteps
         m.footsteps = steps.reshape(self.n_footsteps, 3).tolist()
+        m.liftoff, m.touchdown, m.next_touchdown = self._timeline(context)
         mpc = self._in(context, "mpc_status", np.zeros(MPC_STATUS_SIZE))
         m.mpc_status, m.mpc_solve_time = int(np.clip(mpc[0], -128, 127)), float(mpc[1])
         wbc = self._in(context, "wbc_status", np.eye(1, WBC_STATUS_SIZE)[0])   # solve_ok
