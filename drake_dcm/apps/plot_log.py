@@ -119,8 +119,10 @@ def log_from_messages(states, statuses, scenario) -> tuple[dict, object]:
         footsteps_planned=planned, footsteps_final=final, mpc_t=ts,
         mpc_solve_s=np.array([m.mpc_solve_time for m in st], float),
         watchdog_state=np.array([m.watchdog_state for m in st], float))
-    if st and plan.n_steps:       # the MPC's timeline per status message
-        log["mpc_timing"] = np.array([list(m.liftoff) + list(m.touchdown) for m in st], float)
+    if st and plan.n_steps:       # the MPC's timeline per status message (NaN: none in it)
+        n2 = 2 * plan.n_steps
+        rows = [list(m.liftoff) + list(m.touchdown) for m in st]
+        log["mpc_timing"] = np.array([r if len(r) == n2 else [np.nan] * n2 for r in rows], float)
     return log, plan
 
 

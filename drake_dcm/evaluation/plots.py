@@ -152,7 +152,9 @@ def _push_zoom(ax, log, plan, push):
 def adapted_timing(log: dict, plan):
     """The timeline walked, [liftoff, touchdown] per footstep (the MPC's last), or None
     when the log has no MPC timeline or it is the plan's."""
-    tim = np.asarray(log.get("mpc_timing", ()))
+    tim = np.asarray(log.get("mpc_timing", ()), dtype=float)
+    if tim.ndim == 2:
+        tim = tim[np.all(np.isfinite(tim), axis=1)]      # (ticks that carried none)
     if tim.ndim != 2 or not len(tim) or not plan.n_steps:
         return None
     planned = np.asarray(log.get("timing_planned", plan.timing))
