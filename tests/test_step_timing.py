@@ -12,7 +12,7 @@ from drake_dcm.model.gait import FootstepPlan
 from drake_dcm.model.height import HeightPlan
 from drake_dcm.mpc.problem import ProblemBuilder
 from drake_dcm.mpc.sparse_qp import SparseDcmMpc
-from drake_dcm.mpc.timing import TimingBounds, candidates, moved, timing_cost, under_way
+from drake_dcm.mpc.timing import TimingSearch, candidates, moved, timing_cost, under_way
 from drake_dcm.simulation.lipm import run_lipm, run_lipm_verdict
 
 
@@ -63,7 +63,7 @@ def _durations(tau, n):
 
 def test_every_candidate_keeps_the_bounds(plan):
     s = _scenario()
-    b = TimingBounds.from_scenario(s)
+    b = TimingSearch.from_scenario(s)
     n, period = plan.n_steps, s.mpc.period
     tau = moved(plan.timing, n, 1, 1.45)
     p = plan.with_timing(tau[:n], tau[n:])
@@ -90,7 +90,7 @@ def test_every_candidate_keeps_the_bounds(plan):
 
 def test_a_swing_is_never_shorter_than_the_minimum(plan):
     s = _scenario()
-    b = TimingBounds.from_scenario(s)
+    b = TimingSearch.from_scenario(s)
     n = plan.n_steps
     # in the first single support, asking for a touchdown right after liftoff
     t = plan.liftoff[0] + 0.05
@@ -176,7 +176,7 @@ def test_timing_decides_the_outcome():
 
 def test_the_pushed_walk_adapts_within_its_bounds(pushed):
     s, plan = pushed["scenario"], pushed["plan"]
-    b = TimingBounds.from_scenario(s)
+    b = TimingSearch.from_scenario(s)
     n = plan.n_steps
     log = pushed["logs"]["mpc_timing"]
     times, taus = log.sample_times(), log.data().T

@@ -196,8 +196,7 @@ def capturability_timed(s, case: Case):
         return None
     p, n_steps, args, rule = problem
     first, later = rule or (None, None)
-    t = s.mpc.timing
-    bounds = cap.TimingBounds(t.min_swing, t.max_swing, t.min_dsp, t.max_dsp)
+    bounds = cap.TimingBounds.from_scenario(s)
     return cap.max_push_timed(p, case.direction, n_steps, "cmp" in case.mode, bounds,
                               first_reach_of_t1=first, swing_reach_of_ssp=later, **args)
 

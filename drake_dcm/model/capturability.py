@@ -344,6 +344,12 @@ class TimingBounds:
     min_dsp: float
     max_dsp: float
 
+    @classmethod
+    def from_scenario(cls, s) -> "TimingBounds":
+        """The bounds of ``mpc.timing``."""
+        t = s.mpc.timing
+        return cls(float(t.min_swing), float(t.max_swing), float(t.min_dsp), float(t.max_dsp))
+
     def __post_init__(self):
         if not 0.0 < self.min_swing <= self.max_swing < math.inf:
             raise ValueError(f'need 0 < min_swing <= max_swing < inf, got '

@@ -27,6 +27,10 @@ from drake_dcm.config.scenario import Scenario
 from drake_dcm.model.terrain import Terrain, clip_patch, derived_region
 
 
+# Timelines FootstepPlan.on_timeline keeps (a run walks one per adaptation).
+TIMELINE_MEMO = 64
+
+
 @dc.dataclass(frozen=True)
 class Phase:
     t0: float
@@ -94,6 +98,7 @@ class FootstepPlan:
         self.touchdown = np.array(touchdown, dtype=float).reshape(n)
         self._timing = np.concatenate([self.liftoff, self.touchdown])
         self._timing.flags.writeable = False
+        self._timelines = {}        # on_timeline's memo
         if n == 0:
             mid = ((0, 0.5), (1, 0.5))
             phases.append(Phase(0.0, self.initial_dsp + self.final_dsp, (0, 1), mid, mid, -1))
@@ -121,7 +126,23 @@ class FootstepPlan:
         swings over [liftoff[j], touchdown[j]]; the final DSP keeps its duration."""
         out = copy.copy(self)
         out._timeline(liftoff, touchdown)
+        out._timelines = {}
         return out
+
+    def on_timeline(self, tau) -> "FootstepPlan":
+        """:meth:`with_timing` of the timeline ``tau`` = [liftoff (n), touchdown (n)]
+        (a sequence), memoised: the systems that walk an adapted timeline ask for its plan
+        at every step. The memo is a cache of functions of this plan (TIMELINE_MEMO
+        timelines, the oldest dropped)."""
+        key = tuple(tau)
+        hit = self._timelines.get(key)
+        if hit is None:
+            n = self.n_steps
+            hit = self.with_timing(key[:n], key[n:])
+            if len(self._timelines) >= TIMELINE_MEMO:
+                del self._timelines[next(iter(self._timelines))]
+            self._timelines[key] = hit
+        return hit
 
     @property
     def timing(self) -> np.ndarray:

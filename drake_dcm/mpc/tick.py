@@ -24,7 +24,7 @@ from drake_dcm.model.height import HeightPlan
 from drake_dcm.mpc.sparse_qp import MpcSolution, SparseDcmMpc
 from drake_dcm.mpc.problem import ProblemBuilder, SwingReach
 from drake_dcm.model.swing_reach import SwingLimits, SwingState, clip_to_reach
-from drake_dcm.mpc.timing import (TimedPlans, TimingBounds, candidates, timing_cost,
+from drake_dcm.mpc.timing import (TimedPlans, TimingSearch, candidates, timing_cost,
                                    under_way)
 from drake_dcm.mpc.warm_start import SolverState
 from drake_dcm.config.scenario import Scenario
@@ -143,7 +143,7 @@ class MpcTick:
                                                         limits.active) else None
         # step timing adaptation (mpc.timing): the timelines' plans, builders and rules
         self.timing_on = "timing" in s.mpc.mode
-        self.bounds = TimingBounds.from_scenario(s)
+        self.bounds = TimingSearch.from_scenario(s)
         self.timed = TimedPlans(self.plan, self.builder, self.reach)
 
     # ------------------------------------------------------------ state

@@ -31,6 +31,7 @@ import dataclasses as dc
 
 import numpy as np
 
+from drake_dcm.model.capturability import TimingBounds
 from drake_dcm.model.gait import FootstepPlan
 
 # Timelines kept with their problem builders (one per distinct timeline a run meets).
@@ -38,20 +39,17 @@ PLAN_MEMO = 64
 
 
 @dc.dataclass(frozen=True)
-class TimingBounds:
-    """``mpc.timing``'s bounds and search (see the module docstring)."""
-    min_swing: float
-    max_swing: float
-    min_dsp: float
-    max_dsp: float
+class TimingSearch(TimingBounds):
+    """``mpc.timing``: the bounds (the yardstick's, :class:`TimingBounds`) and the search
+    (see the module docstring)."""
     shifts: tuple[float, ...]
     weight: float
     trigger: float
 
     @classmethod
-    def from_scenario(cls, s) -> "TimingBounds":
+    def from_scenario(cls, s) -> "TimingSearch":
         t = s.mpc.timing
-        return cls(float(t.min_swing), float(t.max_swing), float(t.min_dsp), float(t.max_dsp),
+        return cls(*dc.astuple(TimingBounds.from_scenario(s)),
                    tuple(float(v) for v in t.shifts), float(t.weight), float(t.trigger))
 
 
@@ -88,7 +86,7 @@ def under_way(plan: FootstepPlan, t: float) -> int | None:
     return 2 * j + 2 if j + 1 < n else None
 
 
-def candidates(plan: FootstepPlan, t: float, period: float, b: TimingBounds,
+def candidates(plan: FootstepPlan, t: float, period: float, b: TimingSearch,
                search: bool, ahead: int = 2) -> list[np.ndarray]:
     """The timelines of the tick at ``t`` from ``plan``'s: its own first (moved into the
     bounds if needed), then, with ``search``, the end of the phase under way and of the
@@ -160,8 +158,7 @@ class TimedPlans:
         hit = self._memo.pop(key, None)
         if hit is None:
             plan0, builder0, reach0 = self.nominal
-            n = plan0.n_steps
-            plan = plan0.with_timing(tau[:n], tau[n:])
+            plan = plan0.on_timeline(tau)
             hit = (plan, builder0.retimed(plan), reach0.retimed(plan) if reach0 else None)
             if len(self._memo) >= PLAN_MEMO:
                 del self._memo[next(iter(self._memo))]

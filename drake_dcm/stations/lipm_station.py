@@ -35,7 +35,7 @@ def build_lipm(s: Scenario, mpc_factory=None, log: bool = True, block: int = 1,
     b = DiagramBuilder()
     tick = MpcTick(s, plan, height, mpc_factory, memoise=memoise)
     ctrl = b.AddNamedSystem("mpc", DcmMpcController(tick))
-    timing = "timing" in s.mpc.mode
+    timing = tick.timing_on
     plant = b.AddNamedSystem("lipm", LipmPlant(s, plan, height, block=block, timing=timing))
     b.Connect(plant.GetOutputPort("com_state"), ctrl.GetInputPort("com_state"))
     for name in ("desired_cop", "desired_hdot"):

@@ -81,11 +81,6 @@ _OUTPUTS = (
 )
 
 
-def adapts_timing(s) -> bool:
-    """Whether the scenario's MPC mode adapts the step timing."""
-    return "timing" in s.mpc.mode
-
-
 def _xy_to_xyz(gain: float) -> np.ndarray:
     return gain * np.eye(3, 2)
 
@@ -116,7 +111,7 @@ def add_walking_controller(builder, scenario, plant, plan, height, mpc_factory=N
         plan, ground=s.height.ground, apex=opt.swing.apex, period=opt.wbc_period,
         touchdown_depth=opt.swing.touchdown_depth, retarget_until=opt.swing.retarget_until,
         clearance=opt.swing.edge_clearance, limits=SwingLimits.from_scenario(s),
-        timing=adapts_timing(s)))
+        timing=tick.timing_on))
     law = b.AddNamedSystem("dcm_tracking", DcmTrackingLaw(height, s.mpc.period, opt.dcm_gain))
     # (x, y) -> (x, y, 0): the MPC plans the horizontal momentum, the WBC damps L_z to 0
     hd3 = b.AddNamedSystem("hdot3", MatrixGain(_xy_to_xyz(1.0 if opt.use_hdot else 0.0)))
@@ -138,7 +133,7 @@ def add_walking_controller(builder, scenario, plant, plan, height, mpc_factory=N
     if opt.pin_landed_feet:
         b.Connect(est.GetOutputPort("sole_positions"), mpc.GetInputPort("feet_measured"))
     b.Connect(mpc.GetOutputPort("footsteps"), swing.GetInputPort("footsteps"))
-    if adapts_timing(s):
+    if tick.timing_on:
         b.Connect(mpc.GetOutputPort("timing"), swing.GetInputPort("timing"))
     b.Connect(mpc.GetOutputPort("desired_dcm"), law.GetInputPort("desired_dcm"))
     b.Connect(mpc.GetOutputPort("desired_cmp"), law.GetInputPort("desired_cmp"))

@@ -139,7 +139,6 @@ class LipmPlant(LeafSystem):
         self.DeclareVectorOutputPort("feet", 6, self._calc_feet, prerequisites_of_calc=deps)
         self._poly_key, self._poly = None, None
         self._pendulum_const = None
-        self._plans = {}            # the plan on each timeline walked (a cache)
         r = s.robot
         self._hdot_max, self._h_max, self._fall_margin = r.hdot_max, r.h_max, s.sim.fall_com_margin
         self._uneven = plan.uneven
@@ -153,17 +152,7 @@ class LipmPlant(LeafSystem):
 
     def _plan(self, x) -> FootstepPlan:
         """The plan on the timeline walked (in the state ``x``)."""
-        if self._timing_in is None:
-            return self.plan
-        key = tuple(x[self._tim:])
-        hit = self._plans.get(key)
-        if hit is None:
-            n = self.plan.n_steps
-            hit = self.plan.with_timing(key[:n], key[n:])
-            if len(self._plans) >= 64:
-                self._plans.clear()
-            self._plans[key] = hit
-        return hit
+        return self.plan if self._timing_in is None else self.plan.on_timeline(x[self._tim:])
 
     def _take_timing(self, t, x, tau) -> bool:
         """The commanded timeline ``tau`` into the state ``x`` (in place), but for the

@@ -229,7 +229,7 @@ class SwingFootTrajectory(LeafSystem):
     cache derived from the plan. The reach of the latched swing state and the path from
     it at the context's time are cache entries of the context, computed once for the
     target output and the latch at the same time. With ``timing`` the plan on the timeline
-    walked is a cache entry of the state (the plans themselves memoised per timeline).
+    walked is a cache entry of the state (:meth:`FootstepPlan.on_timeline`).
     """
 
     def __init__(self, plan: FootstepPlan, ground: float = 0.0, apex: float = 0.06,
@@ -255,7 +255,6 @@ class SwingFootTrajectory(LeafSystem):
             init = np.concatenate([init, plan.timing, [-1.0, 0.0, 0.0]])
         self._profiles = self._terrain_profiles()
         self._xd = self.DeclareDiscreteState(init)
-        self._plans = {}               # the plan per timeline walked (a memo)
         self._walked = None if not timing else self.DeclareCacheEntry(
             "plan walked", ValueProducer(
                 allocate=lambda: AbstractValue.Make(plan),
@@ -297,15 +296,10 @@ class SwingFootTrajectory(LeafSystem):
 
     # ------------------------------------------------------------ helpers
     def _walked_plan(self, context) -> FootstepPlan:
-        """The plan on the timeline walked in the context's state (memoised)."""
+        """The plan on the timeline walked in the context's state."""
         n = self.plan.n_steps
-        key = tuple(context.get_discrete_state(self._xd).value()[self._tim:self._tim + 2 * n])
-        hit = self._plans.get(key)
-        if hit is None:
-            if len(self._plans) >= 64:
-                self._plans.clear()
-            hit = self._plans[key] = self.plan.with_timing(key[:n], key[n:])
-        return hit
+        z = context.get_discrete_state(self._xd).value()
+        return self.plan.on_timeline(z[self._tim:self._tim + 2 * n])
 
     def plan_of(self, context) -> FootstepPlan:
         """The plan the context walks: with ``timing`` on its timeline walked."""
