@@ -178,6 +178,8 @@ class Timing:
                                 "tick, besides keeping it (each a QP)", unit="s",
                                 max_length=20, ge=-10.0, le=10.0,
                                 factory=lambda: [-0.09, -0.03, 0.03, 0.09])
+    phases_ahead: int = param(2, "besides the phase under way, how many of the next phases' "
+                              "ends the candidates move", ge=0, le=20)
     weight: float = param(5.0, "cost of a phase's duration away from the plan's, on top of "
                           "the QP's", unit="s^-2", ge=0.0)
     trigger: float = param(0.01, "candidates are tried while the DCM is this far from its "

@@ -14,8 +14,9 @@ The QP of eqs. (8)-(15) is convex for a given timeline, not in the timeline: the
 discretisation, the CoP reference of eq. (11), the support bounds and the swing reach
 all change with it. The MPC therefore solves the QP for a few candidate timelines, the
 current one and the current one with the end of the phase under way, or of one of the
-next two phases, moved by each of ``mpc.timing.shifts``, and keeps the timeline of least
-cost, the QP's objective (eq. 10, its references' constant included) plus
+next ``mpc.timing.phases_ahead`` phases, moved by each of ``mpc.timing.shifts``, and keeps
+the timeline of least cost, the QP's objective (eq. 10, its references' constant
+included) plus
 
     J_tau = w_tau sum_phases (duration - planned duration)^2 .
 
@@ -43,6 +44,7 @@ class TimingSearch(TimingBounds):
     """``mpc.timing``: the bounds (the yardstick's, :class:`TimingBounds`) and the search
     (see the module docstring)."""
     shifts: tuple[float, ...]
+    phases_ahead: int
     weight: float
     trigger: float
 
@@ -50,7 +52,8 @@ class TimingSearch(TimingBounds):
     def from_scenario(cls, s) -> "TimingSearch":
         t = s.mpc.timing
         return cls(*dc.astuple(TimingBounds.from_scenario(s)),
-                   tuple(float(v) for v in t.shifts), float(t.weight), float(t.trigger))
+                   tuple(float(v) for v in t.shifts), int(t.phases_ahead), float(t.weight),
+                   float(t.trigger))
 
 
 def _on_grid(t: float, period: float) -> float:
@@ -87,11 +90,12 @@ def under_way(plan: FootstepPlan, t: float) -> int | None:
 
 
 def candidates(plan: FootstepPlan, t: float, period: float, b: TimingSearch,
-               search: bool, ahead: int = 2) -> list[np.ndarray]:
+               search: bool) -> list[np.ndarray]:
     """The timelines of the tick at ``t`` from ``plan``'s: its own first (moved into the
     bounds if needed), then, with ``search``, the end of the phase under way and of the
-    ``ahead`` phases after it, one at a time, moved by each shift (each phase's duration
-    within its bounds, the phase under way ending after this tick), on the tick grid."""
+    ``b.phases_ahead`` phases after it, one at a time, moved by each shift (each phase's
+    duration within its bounds, the phase under way ending after this tick), on the tick
+    grid."""
     tau = plan.timing
     k0 = under_way(plan, t)
     if k0 is None:
@@ -118,7 +122,7 @@ def candidates(plan: FootstepPlan, t: float, period: float, b: TimingSearch,
     out = [base]
     if search:
         seen = {base.tobytes()}
-        for k, sh in ((k, sh) for k in range(k0, min(k0 + 1 + ahead, 2 * n))
+        for k, sh in ((k, sh) for k in range(k0, min(k0 + 1 + b.phases_ahead, 2 * n))
                       for sh in b.shifts):
             c = moved(base, n, k, clipped(base, k, boundary(base, k) + sh))
             if c.tobytes() not in seen:
