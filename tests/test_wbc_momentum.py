@@ -23,15 +23,14 @@ tracks the whole body's momentum, the swinging leg's included).
 """
 import numpy as np
 import pytest
-from pydrake.multibody.plant import AddMultibodyPlantSceneGraph, DiscreteContactApproximation
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource, TrajectorySource
 from pydrake.trajectories import PiecewisePolynomial
 
 from drake_dcm.config.wbc import walking_wbc_params
-from drake_dcm.robots import add_ground, load_robot
-from drake_dcm.systems.whole_body_controller import WholeBodyController
+from drake_dcm.robots import load_robot
+from standing_wbc import standing_wbc
 
 robot = load_robot()     # the shipped humanoid
 T = 0.5
@@ -52,19 +51,9 @@ def _follow(axis, H0, w_hdot):
     """Closed loop: the standing robot told to follow the plan; (t, L (n, 3), Ldot (n, 3),
     H_des (n,), Hdot_des (n,)) sampled at the QP's period over [0, T]."""
     b = DiagramBuilder()
-    plant, sg = AddMultibodyPlantSceneGraph(b, 1e-3)
-    plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
-    robot.add_to(plant)
-    add_ground(plant, mu=1.0, scene_graph=sg)
-    plant.Finalize()
-    c0 = plant.CreateDefaultContext()
-    robot.standing_posture(plant, c0)
-    com = plant.CalcCenterOfMassPositionInWorld(c0)
     P = walking_wbc_params()
     P.period, P.w_hdot = PERIOD, w_hdot
-    wbc = b.AddSystem(WholeBodyController(plant, mu=0.7, params=P))
-    b.Connect(plant.get_state_output_port(), wbc.GetInputPort("plant_state"))
-    b.Connect(wbc.GetOutputPort("joint_torques"), plant.get_actuation_input_port())
+    plant, wbc, com = standing_wbc(b, robot, P)
     ts, H, Hd = _plan(axis, H0)
     for name, values in (("desired_h", H), ("desired_hdot", Hd)):
         src = b.AddSystem(TrajectorySource(PiecewisePolynomial.FirstOrderHold(ts, values)))

@@ -5,16 +5,16 @@ import time
 
 import numpy as np
 import pytest
-from pydrake.multibody.plant import (AddMultibodyPlantSceneGraph,
-                                     DiscreteContactApproximation, MultibodyPlant)
+from pydrake.multibody.plant import MultibodyPlant
 from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.analysis import Simulator
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
-from drake_dcm.robots import add_ground, load_robot
+from drake_dcm.robots import load_robot
 from drake_dcm.config.wbc import WbcParams, walking_wbc_params
 from drake_dcm.systems.whole_body_controller import STATUS_SIZE, WholeBodyController
+from standing_wbc import standing_wbc
 
 robot = load_robot()     # the shipped humanoid
 
@@ -137,17 +137,7 @@ def test_nan_fallback(standing):
 
 def _closed_loop(com_offset, params=None):
     builder = DiagramBuilder()
-    plant, sg = AddMultibodyPlantSceneGraph(builder, 1e-3)
-    plant.set_discrete_contact_approximation(DiscreteContactApproximation.kSap)
-    robot.add_to(plant)
-    add_ground(plant, mu=1.0, scene_graph=sg)
-    plant.Finalize()
-    ctx0 = plant.CreateDefaultContext()
-    robot.standing_posture(plant, ctx0)
-    c0 = plant.CalcCenterOfMassPositionInWorld(ctx0)
-    wbc = builder.AddSystem(WholeBodyController(plant, mu=0.7, params=params))
-    builder.Connect(plant.get_state_output_port(), wbc.GetInputPort("plant_state"))
-    builder.Connect(wbc.GetOutputPort("joint_torques"), plant.get_actuation_input_port())
+    plant, wbc, c0 = standing_wbc(builder, robot, params)
     sources = {}
     for name, val in (("desired_com", c0 + com_offset), ("desired_com_vel", np.zeros(3)),
                       ("desired_com_acc", np.zeros(3)), ("desired_hdot", np.zeros(3)),
