@@ -47,6 +47,7 @@ BROKEN = [
     ("humanoid: {wbc_period: 0.0025}\n", "humanoid.wbc_period"),
     ("mpc: {timing: {min_swing: 0.5, max_swing: 0.4}}\n", "mpc.timing.min_swing"),
     ("mpc: {timing: {min_dsp: 0.3, max_dsp: 0.2}}\n", "mpc.timing.min_dsp"),
+    ("push: {point: chest}\n", "push.point"),
 ]
 
 

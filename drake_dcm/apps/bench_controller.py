@@ -19,7 +19,8 @@ so each system is charged only its own time. The timers read the thread's CPU cl
 (a loaded machine preempts the process; CPU time does not count the wait), and cost
 about a microsecond per call, charged to the callee. What is left of the process CPU
 time is Drake's C++ framework (event dispatch, the C++ systems, port evaluation, the
-LCM receive thread) and the replay loop. The MPC tick and the WBC update are the
+LCM receive thread) and the replay loop; the process diagram's figures leave out the
+replay's encoding and sending of the states (``replay_cpu_per_sim_s``). The MPC tick and the WBC update are the
 inclusive CPU time of their events (upstream outputs they evaluate included); the
 WBC solve is its own QP solve's CPU time (its ``status``).
 """
@@ -221,7 +222,8 @@ def hardware_controller(s, times, states, warmup: float = 0.2):
     the LCM interface, the controller subdiagram, the status encoder) on an in-process
     ``memq://`` bus, fed the recorded states as robot_state_t messages at the robot's
     1 kHz (each recorded state twice), stepped by 1 ms as the controller process steps:
-    everything the process computes but its real-time pacing."""
+    everything the process computes but its real-time pacing. The CPU time of encoding
+    and sending those states (the robot's side of the link) is not counted."""
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.analysis import Simulator
     from drake_dcm.lcm_io.joint_map import state_bytes
@@ -244,6 +246,7 @@ def hardware_controller(s, times, states, warmup: float = 0.2):
     parts["decoder"].preload(root, state_bytes(jm, states[0], 0, seq))
     sim.Initialize()
     start = None
+    replay = 0.0        # CPU s of encoding and sending the states: the robot's work
     t0 = times[0]
     n = len(times)
     for k in range(n - 1):
@@ -253,13 +256,19 @@ def hardware_controller(s, times, states, warmup: float = 0.2):
                 timer.reset()
                 start = (t, time.process_time(), time.perf_counter())
             seq += 1
+            c1 = time.thread_time()
             lcm.Publish(channel, state_bytes(jm, states[k], int(round(t * 1e6)), seq))
+            if start is not None:
+                replay += time.thread_time() - c1
             sim.AdvanceTo(t + step)
     t_s, c0, w0 = start
-    cpu, wall = time.process_time() - c0, time.perf_counter() - w0
-    return _figures(timer, cpu, wall, root.get_time() - t_s, dict(
+    cpu, wall = time.process_time() - c0 - replay, time.perf_counter() - w0
+    sim_s = root.get_time() - t_s
+    r = _figures(timer, cpu, wall, sim_s, dict(
         mpc_tick_cpu=timer.samples[(mpc_mod, "_tick")],
         wbc_update_cpu=timer.samples[(wbc_mod, "_discrete_update")]), scenario=s.name)
+    r["replay_cpu_per_sim_s"] = float(replay / sim_s)     # not in cpu_per_sim_s
+    return r
 
 
 def lipm_controller(s, warmup: float = 0.2):
@@ -315,7 +324,7 @@ def print_figures(title, r, out=sys.stdout):
         print(f"  {name:<28} {v:7.3f} CPU-s/s  ({100 * v / r['cpu_per_sim_s']:4.1f} %, "
               f"{r['calls_per_sim_s'][name]:7.0f} calls/s)", file=out)
     fw = r["framework_cpu_per_sim_s"]
-    print(f"  {'Drake framework + replay':<28} {fw:7.3f} CPU-s/s  "
+    print(f"  {'Drake framework + loop':<28} {fw:7.3f} CPU-s/s  "
           f"({100 * fw / r['cpu_per_sim_s']:4.1f} %)", file=out)
     for k, st in r["timings_ms"].items():
         print(f"  {k:<15} median {st['median']:.3f} ms, p99 {st['p99']:.3f} ms, max "

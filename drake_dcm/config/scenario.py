@@ -211,6 +211,9 @@ class Push:
                                factory=lambda: [0.0, 0.0])
     start: float = param(0.0, "push onset", unit="s", ge=0.0)
     duration: float = param(0.0, "push duration", unit="s", ge=0.0)
+    point: str = param("torso", "where the humanoid is pushed: at its torso's centre of mass, "
+                       "or through its whole-body CoM, as the reduced model is (no moment "
+                       "about the CoM)", choices=("torso", "com"))
 
 
 @dc.dataclass

@@ -32,12 +32,10 @@ from drake_dcm.lcm_io.raw import as_drake_lcm
 from drake_dcm.model.gait import FootstepPlan
 from drake_dcm.model.height import HeightPlan
 from drake_dcm.robots import load_robot
-from drake_dcm.stations.humanoid_station import add_humanoid_plant
+from drake_dcm.stations.humanoid_station import add_humanoid_plant, add_push
 from drake_dcm.stations.lcm_interface import add_robot_lcm_driver, add_robot_lcm_interface
 from drake_dcm.stations.walking_controller import add_walking_controller
 from drake_dcm.systems.humanoid_probe import HumanoidProbe
-from drake_dcm.systems.push_disturbance import PushDisturbance
-from drake_dcm.systems.push_to_spatial_force import PushToSpatialForce
 
 
 def controller_plant(s) -> MultibodyPlant:
@@ -128,10 +126,7 @@ def build_robot_sim(scenario, lcm=None, faults=None, on_send=None,
     state = plant.get_state_output_port()
     b.Connect(state, drv["plant_state"])
     b.Connect(drv["actuation"], plant.get_actuation_input_port())
-    push = b.AddNamedSystem("push", PushDisturbance(s.push.force, s.push.start, s.push.duration))
-    p2f = b.AddNamedSystem("push_wrench", PushToSpatialForce(plant, robot.torso_body(plant)))
-    b.Connect(push.get_output_port(), p2f.get_input_port())
-    b.Connect(p2f.get_output_port(), plant.get_applied_spatial_force_input_port())
+    push = add_push(b, s, plant, robot)
     lp = opt.log_period if log_period is None else log_period
     cdec = drv["systems"]["command_decoder"]
     loggers = {name: LogVectorOutput(drv[name], b, lp)

@@ -82,6 +82,21 @@ def add_humanoid_plant(b, s: Scenario):
     return plant, scene_graph
 
 
+def add_push(b, s: Scenario, plant, robot):
+    """The scenario's push on the robot's torso body (``push.point``: at the torso's CoM,
+    or through the whole-body CoM), wired to the plant's applied spatial force; returns
+    the PushDisturbance (its output is the force)."""
+    push = b.AddNamedSystem("push", PushDisturbance(s.push.force, s.push.start, s.push.duration))
+    at_com = s.push.point == "com"
+    p2f = b.AddNamedSystem("push_wrench", PushToSpatialForce(plant, robot.torso_body(plant),
+                                                             at_com=at_com))
+    b.Connect(push.get_output_port(), p2f.GetInputPort("force"))
+    if at_com:
+        b.Connect(plant.get_state_output_port(), p2f.GetInputPort("plant_state"))
+    b.Connect(p2f.get_output_port(), plant.get_applied_spatial_force_input_port())
+    return push
+
+
 def build_humanoid(s: Scenario, meshcat=None, mpc_factory=None, lean: bool = False):
     """Wire the humanoid closed loop. Returns (diagram, parts). ``lean``: no probe and no
     loggers (verdict-only runs)."""
@@ -96,8 +111,7 @@ def build_humanoid(s: Scenario, meshcat=None, mpc_factory=None, lean: bool = Fal
     # The controller subdiagram: the same one build_hardware puts behind LCM.
     ctl, cparts = add_walking_controller(b, s, plant, plan, height, mpc_factory)
     wbc = cparts["wbc"]
-    push = b.AddNamedSystem("push", PushDisturbance(s.push.force, s.push.start, s.push.duration))
-    p2f = b.AddNamedSystem("push_wrench", PushToSpatialForce(plant, robot.torso_body(plant)))
+    push = add_push(b, s, plant, robot)
     sensing = opt.sensing
     probe = None if lean else b.AddNamedSystem(
         "probe", HumanoidProbe(plant, wbc.contact_points(), contact_force=sensing.log_contact_force,
@@ -106,8 +120,6 @@ def build_humanoid(s: Scenario, meshcat=None, mpc_factory=None, lean: bool = Fal
     state = plant.get_state_output_port()
     b.Connect(state, ctl.GetInputPort("plant_state"))
     b.Connect(ctl.GetOutputPort("joint_torques"), plant.get_actuation_input_port())
-    b.Connect(push.get_output_port(), p2f.get_input_port())
-    b.Connect(p2f.get_output_port(), plant.get_applied_spatial_force_input_port())
     if probe is not None:
         b.Connect(state, probe.GetInputPort("plant_state"))
         b.Connect(plant.get_contact_results_output_port(), probe.GetInputPort("contact_results"))
