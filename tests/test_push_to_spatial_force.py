@@ -3,7 +3,6 @@ on a free-floating humanoid (the linear momentum rate is the force)."""
 import numpy as np
 import pytest
 from pydrake.multibody.plant import MultibodyPlant
-from pydrake.multibody.tree import JacobianWrtVariable
 from pydrake.systems.framework import DiagramBuilder
 from pydrake.systems.primitives import ConstantVectorSource
 
@@ -42,34 +41,6 @@ def test_body_point_and_value(plant):
     np.testing.assert_array_equal(_out(sys, np.zeros(3))[0].F_Bq_W.translational(), 0.0)
     np.testing.assert_array_equal(_out(sys, [np.nan, 10.0, np.inf])[0].F_Bq_W.translational(),
                                   [0.0, 10.0, 0.0])
-
-
-def test_the_plant_gains_momentum_at_the_rate_of_the_force():
-    """Without gravity or contact, the robot at rest pushed at the torso's CoM: the
-    CoM accelerates at F / m."""
-    b = DiagramBuilder()
-    p = MultibodyPlant(0.0)        # a plant of its own: a system belongs to one diagram
-    robot.add_to(p)
-    p.mutable_gravity_field().set_gravity_vector([0.0, 0.0, 0.0])
-    p.Finalize()
-    p = b.AddSystem(p)
-    torso = p.GetBodyByName(robot.torso_body_name)
-    push = b.AddSystem(PushToSpatialForce(p, torso))
-    F = np.array([120.0, 40.0, 0.0])
-    src = b.AddSystem(ConstantVectorSource(F))
-    b.Connect(src.get_output_port(), push.get_input_port())
-    b.Connect(push.get_output_port(), p.get_applied_spatial_force_input_port())
-    zero = b.AddSystem(ConstantVectorSource(np.zeros(p.num_actuators())))
-    b.Connect(zero.get_output_port(), p.get_actuation_input_port())
-    d = b.Build()
-    ctx = d.CreateDefaultContext()
-    pctx = p.GetMyMutableContextFromRoot(ctx)
-    robot.standing_posture(p, pctx)
-    vdot = d.EvalTimeDerivatives(ctx).get_generalized_velocity().CopyToVector()
-    Jcom = p.CalcJacobianCenterOfMassTranslationalVelocity(
-        pctx, JacobianWrtVariable.kV, p.world_frame(), p.world_frame())
-    a_com = Jcom @ vdot          # v = 0: no bias acceleration
-    np.testing.assert_allclose(a_com, F / p.CalcTotalMass(pctx), rtol=1e-9, atol=1e-9)
 
 
 def _pushed_momentum_rate(at_com: bool, F):
@@ -144,3 +115,18 @@ def test_a_push_through_the_com_is_placed_from_the_state_and_zero_is_no_push(pla
     sys.GetInputPort("force").FixValue(ctx, [50.0, 0.0, 0.0])
     f = sys.get_output_port().Eval(ctx)[0]
     assert np.all(np.isfinite(f.p_BoBq_B)) and np.all(np.isfinite(f.F_Bq_W.translational()))
+
+
+def test_the_plant_gains_momentum_at_the_rate_of_the_force():
+    """Without gravity or contact, the robot at rest pushed at the torso's CoM: the
+    CoM accelerates at F / m."""
+    F = np.array([120.0, 40.0, 0.0])
+    _, a_com = _pushed_momentum_rate(False, F)
+    np.testing.assert_allclose(a_com, F / robot_mass(), rtol=1e-9, atol=1e-9)
+
+
+def robot_mass() -> float:
+    p = MultibodyPlant(0.0)
+    robot.add_to(p)
+    p.Finalize()
+    return p.CalcTotalMass(p.CreateDefaultContext())
