@@ -80,6 +80,20 @@ def test_diagnose_names_the_first_divergence_after_the_push(pushed, tmp_path):
     assert f"first divergence (*): {first['what']} at {first['t']:.3f} s" in text
 
 
+def test_a_push_through_the_com_has_no_angular_impulse(pushed, tmp_path):
+    """The log says where the robot was pushed (``push.point``): pushed through its CoM
+    the push gives no angular impulse, and the log of the torso push says ``torso``."""
+    path, _ = pushed
+    log = dict(np.load(path))
+    assert str(log["push_point"]) == "torso"
+    log["push_point"] = np.array("com")
+    com = tmp_path / "com.npz"
+    np.savez(com, **log)
+    code, out = _run(["diagnose", str(com), "--json"])
+    assert code == 0
+    assert json.loads(out)["summary"]["push_angular_impulse"] == 0.0
+
+
 def test_diagnose_bad_log(tmp_path, capsys):
     """A missing file, a file that is no .npz, and a LIPM log (no humanoid keys): one line
     naming the problem, exit status 2."""

@@ -213,9 +213,11 @@ def diagnose_log(log: dict, robot=None, hold: float = 0.02, settle: float = 0.1,
     split_idx = np.arange(0, n, 5)
     split = {name: np.zeros((len(split_idx), 3)) for name in model.groups}
     com = np.asarray(log["com"])
+    # a push through the CoM (push.point com) has no moment about it
+    at_torso = str(log.get("push_point", "torso")) != "com"
     for i in range(n):
         model.set(q[i], v[i] if i % 5 == 0 else None)
-        if np.any(force[i]):
+        if at_torso and np.any(force[i]):
             push_moment[i] = np.cross(model.torso_com() - com[i], force[i])
         if qp is not None:
             fz = qp[i, :, :, 2]

@@ -81,6 +81,7 @@ def _diagnosis_keys(parts, L) -> dict:
     return dict(
         robot=np.array(s.humanoid.robot), scenario=np.array(s.name),
         push_start=np.array(s.push.start), push_duration=np.array(s.push.duration),
+        push_point=np.array(s.push.point),
         step_sides=np.array([0 if side == "left" else 1 for side in plan.sides[2:]]),
         mpc_hdot_max=np.array(s.robot.hdot_max), mpc_h_max=np.array(s.robot.h_max),
         wbc_k_ang_momentum=np.array(s.humanoid.wbc.k_ang_momentum),
