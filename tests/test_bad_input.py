@@ -288,3 +288,18 @@ def test_stairs_with_z_given_load(tmp_path):
     p.write_text(STAIRS.replace("position: [0.35, 0.1]", "position: [0.35, 0.1, 0.15]", 1))
     s = load_scenario(str(p))
     assert s.gait.footsteps[0].position == [0.35, 0.1, 0.15]
+
+
+@pytest.mark.parametrize("flag,value", [("--latency", "nan"), ("--latency", "-0.001"),
+                                        ("--cut-duration", "inf"), ("--cut-start", "nan")])
+def test_robot_sim_fault_times_must_be_finite(capsys, monkeypatch, flag, value):
+    """A NaN fault time passes every comparison: it is refused by name before the bus
+    is opened."""
+    import drake_dcm.apps.lcm_commands as lc
+
+    def refuse(*a, **k):
+        raise AssertionError("the bus was opened")
+    monkeypatch.setattr(lc, "open_lcm", refuse)
+    assert main(["robot-sim", "paper_comparison", flag, value]) == 2
+    line = _one_line(capsys)
+    assert line.startswith(f"drake-dcm: error: {flag}: ") and value in line

@@ -80,6 +80,7 @@ interrupted; both print their counters on exit, also on Ctrl-C.
 """
 from __future__ import annotations
 
+import math
 import sys
 
 from drake_dcm.apps.common import (add_robot_argument, add_set_argument,
@@ -171,8 +172,11 @@ def cmd_robot_sim(args) -> int:
     c = s.lcm
     if not 0.0 <= args.drop < 1.0:
         raise UserError(f"--drop: expected a fraction in [0, 1), got {args.drop}")
-    if args.latency < 0 or args.cut_duration < 0:
-        raise UserError("--latency and --cut-duration must be >= 0")
+    for flag, value in (("--latency", args.latency), ("--cut-duration", args.cut_duration),
+                        ("--cut-start", args.cut_start)):
+        # (a NaN passes every comparison: asked for finiteness first)
+        if value is not None and not (math.isfinite(value) and value >= 0.0):
+            raise UserError(f"{flag}: expected a finite time >= 0 s, got {value}")
     lcm = open_lcm(c.url)
     faults = StreamFaults(drop=args.drop, latency=args.latency, cut_start=args.cut_start,
                           cut_duration=args.cut_duration, seed=args.seed)
