@@ -117,16 +117,10 @@ def test_a_push_through_the_com_is_placed_from_the_state_and_zero_is_no_push(pla
     assert np.all(np.isfinite(f.p_BoBq_B)) and np.all(np.isfinite(f.F_Bq_W.translational()))
 
 
-def test_the_plant_gains_momentum_at_the_rate_of_the_force():
+def test_the_plant_gains_momentum_at_the_rate_of_the_force(plant):
     """Without gravity or contact, the robot at rest pushed at the torso's CoM: the
     CoM accelerates at F / m."""
     F = np.array([120.0, 40.0, 0.0])
     _, a_com = _pushed_momentum_rate(False, F)
-    np.testing.assert_allclose(a_com, F / robot_mass(), rtol=1e-9, atol=1e-9)
-
-
-def robot_mass() -> float:
-    p = MultibodyPlant(0.0)
-    robot.add_to(p)
-    p.Finalize()
-    return p.CalcTotalMass(p.CreateDefaultContext())
+    m = plant.CalcTotalMass(plant.CreateDefaultContext())
+    np.testing.assert_allclose(a_com, F / m, rtol=1e-9, atol=1e-9)

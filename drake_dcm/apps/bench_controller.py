@@ -20,9 +20,9 @@ so each system is charged only its own time. The timers read the thread's CPU cl
 about a microsecond per call, charged to the callee. What is left of the process CPU
 time is Drake's C++ framework (event dispatch, the C++ systems, port evaluation, the
 LCM receive thread) and the replay loop; the process diagram's figures leave out the
-replay's encoding and sending of the states (``replay_cpu_per_sim_s``). The MPC tick and the WBC update are the
-inclusive CPU time of their events (upstream outputs they evaluate included); the
-WBC solve is its own QP solve's CPU time (its ``status``).
+replay's encoding and sending of the states (``replay_cpu_per_sim_s``). The MPC tick
+and the WBC update are the inclusive CPU time of their events (upstream outputs they
+evaluate included); the WBC solve is its own QP solve's CPU time (its ``status``).
 """
 from __future__ import annotations
 
