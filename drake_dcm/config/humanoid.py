@@ -43,6 +43,24 @@ class Sensing:
 
 
 @dc.dataclass
+class JointServoGains:
+    """The robot's joint servo between whole-body commands: the PD its driver runs at every
+    plant step, ``tau = tau_wbc + kp (q_des - q) + kd (v_des - v)``, around the joints'
+    motion the WBC solved for (its ``desired_joint_state``). Sent in every
+    ``robot_command_t`` (stiffness, damping); in process a JointServo applies it. All zero:
+    torque control, the WBC's torques held between its ticks."""
+    kp_leg: float = param(0.0, "stiffness on the leg joints", unit="N.m/rad", ge=0.0)
+    kd_leg: float = param(0.0, "damping on the leg joints", unit="N.m.s/rad", ge=0.0)
+    kp_upper: float = param(0.0, "stiffness on the torso and arm joints", unit="N.m/rad",
+                            ge=0.0)
+    kd_upper: float = param(0.0, "damping on the torso and arm joints", unit="N.m.s/rad",
+                            ge=0.0)
+
+    def active(self) -> bool:
+        return any(g > 0.0 for g in (self.kp_leg, self.kd_leg, self.kp_upper, self.kd_upper))
+
+
+@dc.dataclass
 class HumanoidVerdict:
     """When a humanoid run counts as fallen, and as recovered."""
     fall_pelvis_height: float = param(0.45, "a fall: the pelvis below this height", unit="m",
@@ -82,6 +100,7 @@ class Humanoid:
                                        "gait.contact_size")
     log_period: float = param(0.002, "period of the plant-side loggers", unit="s", gt=0.0, le=1.0)
     swing: Swing = param(doc="", factory=Swing)
+    servo: JointServoGains = param(doc="", factory=JointServoGains)
     sensing: Sensing = param(doc="", factory=Sensing)
     wbc: WbcParams = param(doc="the whole-body QP (defaults: the tuned walking set)",
                            factory=walking_wbc_params)

@@ -25,14 +25,14 @@ from __future__ import annotations
 import numpy as np
 from pydrake.multibody.plant import MultibodyPlant
 from pydrake.systems.framework import DiagramBuilder
-from pydrake.systems.primitives import ConstantVectorSource, LogVectorOutput
+from pydrake.systems.primitives import ConstantVectorSource, Demultiplexer, LogVectorOutput
 
 from drake_dcm.config.humanoid import humanoid_scenario
 from drake_dcm.lcm_io.raw import as_drake_lcm
 from drake_dcm.model.gait import FootstepPlan
 from drake_dcm.model.height import HeightPlan
 from drake_dcm.robots import load_robot
-from drake_dcm.stations.humanoid_station import add_humanoid_plant, add_push
+from drake_dcm.stations.humanoid_station import add_humanoid_plant, add_push, servo_gains
 from drake_dcm.stations.lcm_interface import add_robot_lcm_driver, add_robot_lcm_interface
 from drake_dcm.stations.walking_controller import add_walking_controller
 from drake_dcm.systems.humanoid_probe import HumanoidProbe
@@ -69,6 +69,15 @@ def build_hardware(scenario, lcm=None, mpc_factory=None, add_interface_system: b
     b.Connect(io["plant_state"], ctl.GetInputPort("plant_state"))
     b.Connect(ctl.GetOutputPort("joint_torques"), io["joint_torques"])
     b.Connect(ctl.GetOutputPort("wbc_status"), io["command_wbc_status"])
+    if opt.servo.active():      # the robot's driver servos around the WBC's joint motion
+        nu = plant.num_actuators()
+        des = b.AddSystem(Demultiplexer([nu, nu]))
+        b.Connect(ctl.GetOutputPort("desired_joint_state"), des.get_input_port())
+        b.Connect(des.get_output_port(0), io["desired_positions"])
+        b.Connect(des.get_output_port(1), io["desired_velocities"])
+        for name, g in zip(("stiffness", "damping"),
+                           servo_gains(opt.servo, plant, load_robot(opt.robot))):
+            b.Connect(b.AddSystem(ConstantVectorSource(g)).get_output_port(), io[name])
     if s.lcm.status_channel:
         for st, out in (("dcm", "desired_dcm"), ("cop", "desired_cop"),
                         ("cmp", "desired_cmp"), ("hdot", "desired_hdot"),

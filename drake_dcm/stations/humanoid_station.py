@@ -38,6 +38,7 @@ from the base body's height and tilt (``humanoid.verdict``).
 """
 from __future__ import annotations
 
+import numpy as np
 from pydrake.multibody.plant import (AddMultibodyPlantSceneGraph, ContactModel,
                                      DiscreteContactApproximation)
 from pydrake.systems.framework import DiagramBuilder
@@ -49,6 +50,7 @@ from drake_dcm.model.height import HeightPlan
 from drake_dcm.model.terrain import Terrain
 from drake_dcm.robots import add_ground, add_terrain, load_robot
 from drake_dcm.systems.humanoid_probe import HumanoidProbe
+from drake_dcm.systems.joint_servo import JointServo
 from drake_dcm.systems.push_disturbance import PushDisturbance
 from drake_dcm.systems.push_to_spatial_force import PushToSpatialForce
 from drake_dcm.config.humanoid import humanoid_scenario
@@ -97,6 +99,29 @@ def add_push(b, s: Scenario, plant, robot):
     return push
 
 
+def servo_gains(servo, plant, robot):
+    """(kp, kd), actuator order, of the scenario's ``humanoid.servo``: its leg gains on
+    ``robot``'s leg joints, its upper-body gains on the others."""
+    leg = np.array([robot.is_leg_joint(plant.get_joint_actuator(i).joint().name())
+                    for i in plant.GetJointActuatorIndices()])
+    return (np.where(leg, servo.kp_leg, servo.kp_upper),
+            np.where(leg, servo.kd_leg, servo.kd_upper))
+
+
+def add_actuation(b, servo, plant, robot, ctl, state):
+    """The controller's torques into the plant: directly (torque control), or through the
+    robot's joint servo at every plant step when ``humanoid.servo`` has a gain."""
+    if not servo.active():
+        b.Connect(ctl.GetOutputPort("joint_torques"), plant.get_actuation_input_port())
+        return None
+    js = b.AddNamedSystem("joint_servo", JointServo(plant, *servo_gains(servo, plant, robot)))
+    b.Connect(ctl.GetOutputPort("joint_torques"), js.GetInputPort("joint_torques"))
+    b.Connect(ctl.GetOutputPort("desired_joint_state"), js.GetInputPort("desired_joint_state"))
+    b.Connect(state, js.GetInputPort("plant_state"))
+    b.Connect(js.get_output_port(), plant.get_actuation_input_port())
+    return js
+
+
 def build_humanoid(s: Scenario, meshcat=None, mpc_factory=None, lean: bool = False):
     """Wire the humanoid closed loop. Returns (diagram, parts). ``lean``: no probe and no
     loggers (verdict-only runs)."""
@@ -119,7 +144,7 @@ def build_humanoid(s: Scenario, meshcat=None, mpc_factory=None, lean: bool = Fal
 
     state = plant.get_state_output_port()
     b.Connect(state, ctl.GetInputPort("plant_state"))
-    b.Connect(ctl.GetOutputPort("joint_torques"), plant.get_actuation_input_port())
+    add_actuation(b, opt.servo, plant, robot, ctl, state)
     if probe is not None:
         b.Connect(state, probe.GetInputPort("plant_state"))
         b.Connect(plant.get_contact_results_output_port(), probe.GetInputPort("contact_results"))

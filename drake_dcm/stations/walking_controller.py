@@ -34,6 +34,8 @@ Ports of the subdiagram
           ``wbc_status``           (5) the WholeBodyController's ``status``:
                                    [solve_ok, solve_time_s, failures, solve_cpu_time_s,
                                    iterations].
+          ``desired_joint_state`` (2 nu) the WBC's [q_des, v_des] for a robot-side joint
+                                   servo (``humanoid.servo``).
           ``desired_dcm`` (3), ``desired_com`` (3), ``desired_cop`` (2),
           ``desired_cmp`` (2), ``desired_hdot`` (2), ``desired_h`` (2),
           ``footsteps`` (3 n_steps),
@@ -64,6 +66,7 @@ _OUTPUTS = (
     ("joint_torques", "wbc", "joint_torques"),
     ("contact_forces", "wbc", "contact_forces"),
     ("wbc_status", "wbc", "status"),
+    ("desired_joint_state", "wbc", "desired_joint_state"),
     ("desired_dcm", "mpc", "desired_dcm"),
     ("desired_com", "mpc", "desired_com"),
     ("desired_cop", "mpc", "desired_cop"),

@@ -84,6 +84,10 @@ Output ports (held in discrete state, updated every ``params.period``)
   ``status``           (:data:`STATUS_SIZE`) [solve_ok (1/0), solve_time_s,
                        failure_count, solve_cpu_time_s, iterations]: wall-clock and
                        thread CPU time of the last tick's solve, OSQP iterations.
+  ``desired_joint_state`` (2 nu) [q_des, v_des], actuator order: the joints' motion
+                       under the solved vdot half a period ahead, for a robot-side
+                       joint servo (:class:`~drake_dcm.systems.joint_servo.JointServo`,
+                       the command's desired position and velocity).
 
 State (all in the Context, so that a cloned Context branches the run exactly)
   * the outputs above (one discrete group);
@@ -227,6 +231,7 @@ class WholeBodyController(LeafSystem):
         - joint_torques
         - contact_forces
         - status
+        - desired_joint_state
 
     Args:
       plant: finalized MultibodyPlant with the robot (an internal context is
@@ -329,8 +334,9 @@ class WholeBodyController(LeafSystem):
         self._sched_port = self.DeclareVectorInputPort("contact_schedule", 2)
         self._swing_port = self.DeclareVectorInputPort("swing_foot_target", 12)
         self._patch_port = self.DeclareVectorInputPort("contact_patches", 2 * N_CORNERS)
-        # discrete state: the outputs [tau (nu), forces (24), status], and the warm start
-        self._ns = self.nu + NF + STATUS_SIZE
+        # discrete state: the outputs [tau (nu), forces (24), status, q_des (nu),
+        # v_des (nu)], and the warm start
+        self._ns = self.nu + NF + STATUS_SIZE + 2 * self.nu
         self._xd = self.DeclareDiscreteState(self._ns)
         self._xw = self.DeclareDiscreteState(self._warm_to_vector(self.initial_warm_start()))
         self.DeclarePeriodicDiscreteUpdateEvent(self._p.period, 0.0, self._discrete_update)
@@ -346,7 +352,13 @@ class WholeBodyController(LeafSystem):
             prerequisites_of_calc={self.xd_ticket()})
         self.DeclareVectorOutputPort(
             "status", STATUS_SIZE,
-            lambda c, o: o.SetFromVector(c.get_discrete_state(self._xd).value()[nu + NF:]),
+            lambda c, o: o.SetFromVector(
+                c.get_discrete_state(self._xd).value()[nu + NF:nu + NF + STATUS_SIZE]),
+            prerequisites_of_calc={self.xd_ticket()})
+        self.DeclareVectorOutputPort(
+            "desired_joint_state", 2 * nu,
+            lambda c, o: o.SetFromVector(
+                c.get_discrete_state(self._xd).value()[nu + NF + STATUS_SIZE:]),
             prerequisites_of_calc={self.xd_ticket()})
 
     # ------------------------------------------------------------------ QP
@@ -936,9 +948,29 @@ class WholeBodyController(LeafSystem):
             failures += 1.0
         out = np.concatenate([sol.tau, sol.forces,
                               [1.0 if sol.ok else 0.0, sol.solve_time, failures,
-                               sol.cpu_time, float(sol.iterations)]])
+                               sol.cpu_time, float(sol.iterations)],
+                              self._joint_targets(self._state_port.Eval(context), sol)])
         discrete_state.get_mutable_vector(self._xd).SetFromVector(out)
         discrete_state.get_mutable_vector(self._xw).SetFromVector(self._warm_to_vector(sol.warm))
+
+    def _joint_targets(self, x_plant, sol: WbcSolution) -> np.ndarray:
+        """[q_des, v_des] (actuator order): the joints' motion under the solution's vdot
+        half a period ahead, ``v_des = v + vdot T/2``, ``q_des = q + v T/2 + vdot T^2/8``
+        (T = ``params.period``), around which a robot's joint servo (the command's
+        stiffness and damping) acts while it holds the torques between ticks: the servo's
+        velocity term averages to zero over the period when the joints move as solved.
+        The fallback (vdot 0): the measured joints and zero velocity, so that the servo
+        damps. A non-finite state: zeros (the servo drops its terms, see
+        :func:`~drake_dcm.systems.joint_servo.servo_torque`)."""
+        x_plant = np.asarray(x_plant, dtype=float)
+        q, v = x_plant[:self.nq][self._q_act], x_plant[self.nq:][self._v_act]
+        if not (np.isfinite(q).all() and np.isfinite(v).all()):
+            return np.zeros(2 * self.nu)
+        if not sol.ok:
+            return np.concatenate([q, np.zeros(self.nu)])
+        h = 0.5 * self._p.period
+        a = sol.vdot[self._v_act]
+        return np.concatenate([q + h * v + 0.5 * h * h * a, v + h * a])
 
     def plant(self):
         return self._plant

@@ -12,6 +12,7 @@ from drake_dcm.lcm_io.raw import RawLcmMessage, evolve, shared_deepcopy
 from drake_dcm.lcm_io.validation import (MODE_DAMPING, MODE_HOLD, MODES, N_KINDS, DecoderMixin, Rejected,
     check_finite, check_seq, parse)
 from drake_dcm.lcm_io.wire import COMMAND
+from drake_dcm.systems.joint_servo import servo_torque
 
 
 @dataclass(frozen=True)
@@ -147,7 +148,9 @@ class RobotCommandDecoder(DecoderMixin, LeafSystem):
         elif mem.mode == MODE_HOLD:
             tau = mem.kp * (mem.qd - q) - mem.kd * qd
         else:
-            tau = mem.ff + mem.kp * (mem.qd - q) + mem.kd * (mem.vd - qd)
+            out.SetFromVector(servo_torque(mem.ff, mem.qd, mem.vd, mem.kp, mem.kd, q, qd,
+                                           self.jmap.limits))
+            return
         if not np.isfinite(tau).all():
             tau = np.where(np.isfinite(tau), tau, 0.0)
         out.SetFromVector(np.clip(tau, self._lo, self.jmap.limits, out=tau))
