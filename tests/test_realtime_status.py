@@ -73,3 +73,29 @@ def test_a_loop_behind_real_time_says_so_on_the_status_channel():
     assert c["loop_overruns"] == ctl.loop_overruns >= m.loop_overruns
     assert c["loop_lag_max_s"] > 0.4 and c["mpc_overruns"] >= 0 and c["wbc_overruns"] >= 0
     assert c["commands_sent"] >= 35            # it kept sending (500 Hz)
+
+
+def test_a_slow_wbc_sends_its_first_command_while_the_robot_holds():
+    """At any WBC period (here 8 ms) a command goes out one controller step after its
+    update, so the controller paced to the robot reaches its first command within
+    ``lcm.max_lead`` of the robot's clock, which stands at 0 while robot-sim holds for that
+    command (published half a period after the update, it came 4 ms in, and the two
+    processes waited for each other)."""
+    s = load_scenario("paper_comparison")
+    s.humanoid.wbc_period = s.humanoid.log_period = 0.008
+    s.lcm.start_grace = 5.0
+    lcm = DrakeLcm("memq://")
+    commands = []
+    lcm.Subscribe(s.lcm.command_channel, commands.append)
+    ctl = ControllerProcess(copy.deepcopy(s), lcm, realtime_rate=1.0)
+    assert ctl.pace_to_robot and ctl.first_command_time() <= s.lcm.max_lead
+    plant = ctl.parts["plant"]
+    pctx = plant.CreateDefaultContext()
+    ctl.parts["robot"].standing_posture(plant, pctx,
+                                        com_height=ctl.parts["scenario"].height.com_height)
+    x = np.concatenate([plant.GetPositions(pctx), np.zeros(plant.num_velocities())])
+    lcm.Publish(s.lcm.state_channel, state_bytes(JointMap(plant), x, 0, 1))
+    ctl.wait_first_state(timeout=2.0)
+    ctl.advance_to(ctl.first_command_time())
+    lcm.HandleSubscriptions(0)
+    assert len(commands) == 1 and ctl.paced_wall < 0.5 * s.lcm.start_grace

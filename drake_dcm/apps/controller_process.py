@@ -152,8 +152,8 @@ class ControllerProcess:
     # -- running ----------------------------------------------------------------
     def first_command_time(self) -> float:
         """Controller time at which the first command has been published."""
-        from drake_dcm.stations.lcm_interface import COMMAND_PUBLISH_PHASE
-        return COMMAND_PUBLISH_PHASE * self.parts["encoder"].period
+        from drake_dcm.stations.lcm_interface import command_publish_offset
+        return command_publish_offset(self.parts["encoder"].period)
 
     def tripped(self) -> bool:
         return self.decoder.is_tripped(self.root)

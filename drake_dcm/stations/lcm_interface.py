@@ -53,12 +53,20 @@ from drake_dcm.systems.lcm.robot_state_encoder import RobotStateEncoder
 # period earlier), and its publisher half a period later (a publish event at the
 # encoder's own instant runs before that update and would send the previous command, a
 # period late; at half the 2 ms command period it falls on the controller loop's 1 ms
-# step, which costs no simulator step of its own). The faulty state publisher runs just
+# step, which costs no simulator step of its own; a longer period publishes one such step
+# after its update, not half a period: the wait would be latency). The faulty state
+# publisher runs just
 # after the state encoder's update,
 # so a state goes out in the simulator step that computed it, as LcmPublisherSystem's
 # publish event at the period's end does.
 COMMAND_PHASE = 0.05
 COMMAND_PUBLISH_PHASE = 0.5
+COMMAND_PUBLISH_MAX_DELAY = 0.001
+
+
+def command_publish_offset(period: float) -> float:
+    """Time of a command's publication after its period's start, s."""
+    return min(COMMAND_PUBLISH_PHASE * period, COMMAND_PUBLISH_MAX_DELAY)
 STATE_PUBLISH_PHASE = 0.05
 
 
@@ -107,7 +115,7 @@ def add_robot_lcm_interface(builder, plant, lcm, config: LcmConfig | None = None
         plant, period=period, damping_gains=default_damping_gains(c, robot=robot),
         model_instance=model_instance, offset=offset))
     pub = builder.AddNamedSystem("robot_command_publisher", make_raw_publisher(
-        c.command_channel, lcm, period, COMMAND_PUBLISH_PHASE * period))
+        c.command_channel, lcm, period, command_publish_offset(period)))
     builder.Connect(sub.get_output_port(), dec.GetInputPort("lcm_message"))
     builder.Connect(dec.GetOutputPort("watchdog_tripped"), enc.GetInputPort("watchdog_tripped"))
     builder.Connect(dec.GetOutputPort("state_utime"), enc.GetInputPort("state_utime"))
