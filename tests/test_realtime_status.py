@@ -47,6 +47,17 @@ def test_mpc_status_port_carries_the_overruns():
     assert np.all(np.isfinite(mpc.GetOutputPort("desired_cop").Eval(ctx)))
 
 
+def _start_standing(ctl, lcm):
+    """Send the controller one standing state (t = 0) and start it on it."""
+    plant = ctl.parts["plant"]
+    pctx = plant.CreateDefaultContext()
+    ctl.parts["robot"].standing_posture(plant, pctx,
+                                        com_height=ctl.parts["scenario"].height.com_height)
+    x = np.concatenate([plant.GetPositions(pctx), np.zeros(plant.num_velocities())])
+    lcm.Publish(ctl.config.state_channel, state_bytes(JointMap(plant), x, 0, 1))
+    ctl.wait_first_state(timeout=2.0)
+
+
 def test_a_loop_behind_real_time_says_so_on_the_status_channel():
     s = load_scenario("paper_comparison")
     s.lcm.loop_lag_limit = 0.004
@@ -54,13 +65,7 @@ def test_a_loop_behind_real_time_says_so_on_the_status_channel():
     status = []
     lcm.Subscribe(s.lcm.status_channel, status.append)
     ctl = ControllerProcess(copy.deepcopy(s), lcm, realtime_rate=1.0, pace_to_robot=False)
-    plant = ctl.parts["plant"]
-    pctx = plant.CreateDefaultContext()
-    ctl.parts["robot"].standing_posture(plant, pctx,
-                                        com_height=ctl.parts["scenario"].height.com_height)
-    x = np.concatenate([plant.GetPositions(pctx), np.zeros(plant.num_velocities())])
-    lcm.Publish(s.lcm.state_channel, state_bytes(JointMap(plant), x, 0, 1))
-    ctl.wait_first_state(timeout=2.0)
+    _start_standing(ctl, lcm)
     ctl.advance_to(0.03)          # (the first ticks, cold, may be late already)
     n0 = ctl.loop_overruns
     ctl.wall_start -= 0.5                        # the loop falls half a second behind
@@ -89,13 +94,7 @@ def test_a_slow_wbc_sends_its_first_command_while_the_robot_holds():
     lcm.Subscribe(s.lcm.command_channel, commands.append)
     ctl = ControllerProcess(copy.deepcopy(s), lcm, realtime_rate=1.0)
     assert ctl.pace_to_robot and ctl.first_command_time() <= s.lcm.max_lead
-    plant = ctl.parts["plant"]
-    pctx = plant.CreateDefaultContext()
-    ctl.parts["robot"].standing_posture(plant, pctx,
-                                        com_height=ctl.parts["scenario"].height.com_height)
-    x = np.concatenate([plant.GetPositions(pctx), np.zeros(plant.num_velocities())])
-    lcm.Publish(s.lcm.state_channel, state_bytes(JointMap(plant), x, 0, 1))
-    ctl.wait_first_state(timeout=2.0)
+    _start_standing(ctl, lcm)
     ctl.advance_to(ctl.first_command_time())
     lcm.HandleSubscriptions(0)
     assert len(commands) == 1 and ctl.paced_wall < 0.5 * s.lcm.start_grace
