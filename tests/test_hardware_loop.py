@@ -188,3 +188,15 @@ def test_step_timing_over_lcm():
     st = mpc.mpc_state(mpc.GetMyContextFromRoot(ctl.root))
     n = plan.n_steps
     assert st.searches > 0 and st.timing[n] < plan.touchdown[0] - 0.05
+
+
+@pytest.mark.parametrize("period", [0.002, 0.008])
+def test_the_wbc_uses_the_newest_state_at_any_period(period):
+    """In lock-step without faults the state each WBC tick uses is 1 ms old (the robot's
+    clock starts with the first command, one controller step after the controller's),
+    whatever the WBC period: the decoder takes the newest state at the tick."""
+    s = _short()
+    s.humanoid.wbc_period = s.humanoid.log_period = period
+    _, ctl = run_lockstep(s, 0.2)
+    age = ctl.counters()["state_age"]
+    assert len(age) > 10 and np.allclose(age, 0.001, atol=1e-9), age

@@ -245,10 +245,15 @@ class ControllerProcess:
         emem = enc._mem(enc.GetMyContextFromRoot(self.root))
         lg = self.parts["loggers"]["state_utime"].FindLog(self.root)
         t, su = lg.sample_times(), lg.data()[0]
-        # Controller time minus the robot time of the state in use; both clocks count from
-        # the first state (the one the controller started from, _utime0).
+        # The controller time at which a state was used minus its robot time; both clocks
+        # count from the first state (the one the controller started from, _utime0). A
+        # logger's sample at t precedes the updates at t (a publish event ends the step that
+        # reaches t), so it holds what the decoder took at its last update before t, the
+        # state the WBC used at that update.
         ok = su > 0
-        age = (t[ok] - (su[ok] - self._utime0) * 1e-6 if np.any(ok) and self._utime0 is not None
+        period = d.period
+        t_use = period * (np.ceil(t[ok] / period - 1e-9) - 1.0)
+        age = (t_use - (su[ok] - self._utime0) * 1e-6 if np.any(ok) and self._utime0 is not None
                else np.zeros(0))
         wall = time.monotonic() - self.wall_start if self.wall_start is not None else 0.0
         self._poll_trips(mem)
