@@ -51,6 +51,11 @@ class JointMap:
         self.u_index = np.array([a.input_start() for a in acts])
         if sorted(self.u_index) != list(range(self.nu)):
             raise ValueError("joint_names must cover every actuator exactly once")
+        # actuator index -> its joint's index in q, and in [q, v]
+        self.q_of_u = np.zeros(self.nu, int)
+        self.v_of_u = np.zeros(self.nu, int)
+        self.q_of_u[self.u_index] = self.q_index
+        self.v_of_u[self.u_index] = self.nq + self.v_index
         self.index_of = {n: i for i, n in enumerate(self.names)}
         self.name_block = name_block(self.names)     # the names as encoded on the wire
         self._orders = {}       # cache: name block -> wire_order's result
@@ -117,8 +122,12 @@ def default_damping_gains(config=None, joint_names=None, robot=None):
     c = config if config is not None else LcmConfig()
     robot = robot if robot is not None else load_robot()
     names = joint_names if joint_names is not None else robot.joint_names
-    return np.array([c.damping_leg if robot.is_leg_joint(n) else c.damping_upper
-                     for n in names])
+    return leg_upper_gains(robot, names, c.damping_leg, c.damping_upper)
+
+
+def leg_upper_gains(robot, names, leg: float, upper: float) -> np.ndarray:
+    """``leg`` on ``robot``'s leg joints, ``upper`` on the others, in ``names`` order."""
+    return np.array([leg if robot.is_leg_joint(n) else upper for n in names])
 
 
 def state_bytes(jmap: JointMap, x, utime: int, seq: int, joint_torques=None,

@@ -60,11 +60,11 @@ def build_hardware(scenario, lcm=None, mpc_factory=None, add_interface_system: b
     height = HeightPlan.from_scenario(s, plan)
     lcm = as_drake_lcm(s.lcm.url if lcm is None else lcm)
     plant = controller_plant(s)
+    robot = load_robot(opt.robot)
     b = DiagramBuilder()
     io = add_robot_lcm_interface(b, plant, lcm, s.lcm, period=opt.wbc_period,
                                  n_footsteps=plan.n_steps,
-                                 add_interface_system=add_interface_system,
-                                 robot=load_robot(opt.robot))
+                                 add_interface_system=add_interface_system, robot=robot)
     ctl, cparts = add_walking_controller(b, s, plant, plan, height, mpc_factory)
     b.Connect(io["plant_state"], ctl.GetInputPort("plant_state"))
     b.Connect(ctl.GetOutputPort("joint_torques"), io["joint_torques"])
@@ -75,8 +75,7 @@ def build_hardware(scenario, lcm=None, mpc_factory=None, add_interface_system: b
         b.Connect(ctl.GetOutputPort("desired_joint_state"), des.get_input_port())
         b.Connect(des.get_output_port(0), io["desired_positions"])
         b.Connect(des.get_output_port(1), io["desired_velocities"])
-        for name, g in zip(("stiffness", "damping"),
-                           servo_gains(opt.servo, plant, load_robot(opt.robot))):
+        for name, g in zip(("stiffness", "damping"), servo_gains(opt.servo, robot)):
             b.Connect(b.AddSystem(ConstantVectorSource(g)).get_output_port(), io[name])
     if s.lcm.status_channel:
         for st, out in (("dcm", "desired_dcm"), ("cop", "desired_cop"),
@@ -104,7 +103,7 @@ def build_hardware(scenario, lcm=None, mpc_factory=None, add_interface_system: b
     diagram = b.Build()
     diagram.set_name("hardware_controller")
     parts = dict(scenario=s, notes=notes, plan=plan, height=height, plant=plant, lcm=lcm,
-                 robot=load_robot(s.humanoid.robot),
+                 robot=robot,
                  controller_diagram=ctl, io=io, decoder=systems["decoder"],
                  encoder=systems["command_encoder"], subscriber=systems["subscriber"],
                  loggers=loggers)

@@ -38,7 +38,6 @@ from the base body's height and tilt (``humanoid.verdict``).
 """
 from __future__ import annotations
 
-import numpy as np
 from pydrake.multibody.plant import (AddMultibodyPlantSceneGraph, ContactModel,
                                      DiscreteContactApproximation)
 from pydrake.systems.framework import DiagramBuilder
@@ -47,6 +46,7 @@ from pydrake.systems.primitives import LogVectorOutput
 from drake_dcm.config.scenario import Scenario
 from drake_dcm.model.gait import FootstepPlan
 from drake_dcm.model.height import HeightPlan
+from drake_dcm.lcm_io.joint_map import leg_upper_gains
 from drake_dcm.model.terrain import Terrain
 from drake_dcm.robots import add_ground, add_terrain, load_robot
 from drake_dcm.systems.humanoid_probe import HumanoidProbe
@@ -99,13 +99,13 @@ def add_push(b, s: Scenario, plant, robot):
     return push
 
 
-def servo_gains(servo, plant, robot):
-    """(kp, kd), actuator order, of the scenario's ``humanoid.servo``: its leg gains on
-    ``robot``'s leg joints, its upper-body gains on the others."""
-    leg = np.array([robot.is_leg_joint(plant.get_joint_actuator(i).joint().name())
-                    for i in plant.GetJointActuatorIndices()])
-    return (np.where(leg, servo.kp_leg, servo.kp_upper),
-            np.where(leg, servo.kd_leg, servo.kd_upper))
+def servo_gains(servo, robot):
+    """(kp, kd), actuator order (``robot.joint_names``), of the scenario's
+    ``humanoid.servo``: its leg gains on ``robot``'s leg joints, its upper-body gains on
+    the others."""
+    names = robot.joint_names
+    return (leg_upper_gains(robot, names, servo.kp_leg, servo.kp_upper),
+            leg_upper_gains(robot, names, servo.kd_leg, servo.kd_upper))
 
 
 def add_actuation(b, servo, plant, robot, ctl, state):
@@ -114,7 +114,7 @@ def add_actuation(b, servo, plant, robot, ctl, state):
     if not servo.active():
         b.Connect(ctl.GetOutputPort("joint_torques"), plant.get_actuation_input_port())
         return None
-    js = b.AddNamedSystem("joint_servo", JointServo(plant, *servo_gains(servo, plant, robot)))
+    js = b.AddNamedSystem("joint_servo", JointServo(plant, *servo_gains(servo, robot)))
     b.Connect(ctl.GetOutputPort("joint_torques"), js.GetInputPort("joint_torques"))
     b.Connect(ctl.GetOutputPort("desired_joint_state"), js.GetInputPort("desired_joint_state"))
     b.Connect(state, js.GetInputPort("plant_state"))

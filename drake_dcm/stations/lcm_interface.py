@@ -55,19 +55,18 @@ from drake_dcm.systems.lcm.robot_state_encoder import RobotStateEncoder
 # period late; at half the 2 ms command period it falls on the controller loop's 1 ms
 # step, which costs no simulator step of its own; a longer period publishes one such step
 # after its update, not half a period: the wait would be latency). The faulty state
-# publisher runs just
-# after the state encoder's update,
-# so a state goes out in the simulator step that computed it, as LcmPublisherSystem's
-# publish event at the period's end does.
+# publisher runs just after the state encoder's update, so a state goes out in the
+# simulator step that computed it, as LcmPublisherSystem's publish event at the period's
+# end does.
 COMMAND_PHASE = 0.05
 COMMAND_PUBLISH_PHASE = 0.5
-COMMAND_PUBLISH_MAX_DELAY = 0.001
+COMMAND_PUBLISH_MAX_DELAY = 0.001       # s, the controller loop's step
+STATE_PUBLISH_PHASE = 0.05
 
 
 def command_publish_offset(period: float) -> float:
     """Time of a command's publication after its period's start, s."""
     return min(COMMAND_PUBLISH_PHASE * period, COMMAND_PUBLISH_MAX_DELAY)
-STATE_PUBLISH_PHASE = 0.05
 
 
 def add_robot_lcm_interface(builder, plant, lcm, config: LcmConfig | None = None,

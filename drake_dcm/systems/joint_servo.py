@@ -4,6 +4,8 @@ from __future__ import annotations
 import numpy as np
 from pydrake.systems.framework import LeafSystem
 
+from drake_dcm.lcm_io.joint_map import JointMap
+
 
 def servo_torque(ff, q_des, v_des, kp, kd, q, v, limit) -> np.ndarray:
     """``tau = ff + kp (q_des - q) + kd (v_des - v)``, clipped to ``+-limit``: the law of
@@ -46,21 +48,18 @@ class JointServo(LeafSystem):
         if (self._kp < 0).any() or (self._kd < 0).any() or not (
                 np.isfinite(self._kp).all() and np.isfinite(self._kd).all()):
             raise ValueError("JointServo: gains must be finite and >= 0")
-        acts = [plant.get_joint_actuator(i) for i in plant.GetJointActuatorIndices()]
-        self._q = np.array([a.joint().position_start() for a in acts])
-        self._v = plant.num_positions() + np.array([a.joint().velocity_start() for a in acts])
-        lim = np.array([a.effort_limit() for a in acts])
-        self._limit = np.where(np.isfinite(lim), lim, np.inf)
+        # the decoder's index maps and effort limits (its MODE_NORMAL is this law)
+        self._jmap = jm = JointMap(plant)
         self._nu = nu
         self._ff = self.DeclareVectorInputPort("joint_torques", nu)
         self._des = self.DeclareVectorInputPort("desired_joint_state", 2 * nu)
-        self._x = self.DeclareVectorInputPort(
-            "plant_state", plant.num_positions() + plant.num_velocities())
+        self._x = self.DeclareVectorInputPort("plant_state", jm.nx)
         self.DeclareVectorOutputPort("actuation", nu, self._calc)
 
     def _calc(self, context, out):
         x = self._x.Eval(context)
         des = self._des.Eval(context)
         nu = self._nu
+        jm = self._jmap
         out.SetFromVector(servo_torque(self._ff.Eval(context), des[:nu], des[nu:], self._kp,
-                                       self._kd, x[self._q], x[self._v], self._limit))
+                                       self._kd, x[jm.q_of_u], x[jm.v_of_u], jm.limits))

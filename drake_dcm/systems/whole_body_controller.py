@@ -936,7 +936,8 @@ class WholeBodyController(LeafSystem):
     # ------------------------------------------------------------ system
     def _discrete_update(self, context, discrete_state):
         failures = context.get_discrete_state(self._xd).value()[self.nu + NF + 2]
-        sol = self.solve(self._state_port.Eval(context), self._com_port.Eval(context),
+        x_plant = self._state_port.Eval(context)
+        sol = self.solve(x_plant, self._com_port.Eval(context),
                          self._comv_port.Eval(context), self._coma_port.Eval(context),
                          self._hdot_port.Eval(context), self._sched_port.Eval(context),
                          self._swing_port.Eval(context),
@@ -949,7 +950,7 @@ class WholeBodyController(LeafSystem):
         out = np.concatenate([sol.tau, sol.forces,
                               [1.0 if sol.ok else 0.0, sol.solve_time, failures,
                                sol.cpu_time, float(sol.iterations)],
-                              self._joint_targets(self._state_port.Eval(context), sol)])
+                              self._joint_targets(x_plant, sol)])
         discrete_state.get_mutable_vector(self._xd).SetFromVector(out)
         discrete_state.get_mutable_vector(self._xw).SetFromVector(self._warm_to_vector(sol.warm))
 
@@ -960,7 +961,8 @@ class WholeBodyController(LeafSystem):
         stiffness and damping) acts while it holds the torques between ticks: the servo's
         velocity term averages to zero over the period when the joints move as solved.
         The fallback (vdot 0): the measured joints and zero velocity, so that the servo
-        damps. A non-finite state: zeros (the servo drops its terms, see
+        damps. A non-finite joint state: zeros (the servo's torque on a joint whose
+        measured state is not finite is 0, see
         :func:`~drake_dcm.systems.joint_servo.servo_torque`)."""
         x_plant = np.asarray(x_plant, dtype=float)
         q, v = x_plant[:self.nq][self._q_act], x_plant[self.nq:][self._v_act]

@@ -82,11 +82,6 @@ class RobotCommandDecoder(DecoderMixin, LeafSystem):
         kd = default_damping_gains(joint_names=jm.names) if damping_gains is None else \
             np.broadcast_to(np.asarray(damping_gains, float), (jm.n,))
         self.damping_gains = jm.to_actuator_order(kd, np.arange(jm.n))
-        # actuator index -> q / v index
-        self._q_of_u = np.zeros(jm.nu, int)
-        self._v_of_u = np.zeros(jm.nu, int)
-        self._q_of_u[jm.u_index] = jm.q_index
-        self._v_of_u[jm.u_index] = jm.nq + jm.v_index
         self._lo = -jm.limits
         self._msg_port = self.DeclareAbstractInputPort("lcm_message",
                                                        AbstractValue.Make(RawLcmMessage()))
@@ -140,20 +135,18 @@ class RobotCommandDecoder(DecoderMixin, LeafSystem):
     def _calc_actuation(self, context, out):
         mem = self._mem(context)
         x = self._x.Eval(context)
-        q, qd = x[self._q_of_u], x[self._v_of_u]
+        q, qd = x[self.jmap.q_of_u], x[self.jmap.v_of_u]
         timed_out = self._timed_out(context)
+        lim = self.jmap.limits
         if timed_out or mem.mode == MODE_DAMPING:
+            # (q unused: a non-finite joint position still leaves its damping)
             kd = self.damping_gains if timed_out else mem.kd
-            tau = -kd * np.where(np.isfinite(qd), qd, 0.0)
+            tau = np.clip(-kd * np.where(np.isfinite(qd), qd, 0.0), self._lo, lim)
         elif mem.mode == MODE_HOLD:
-            tau = mem.kp * (mem.qd - q) - mem.kd * qd
+            tau = servo_torque(0.0, mem.qd, 0.0, mem.kp, mem.kd, q, qd, lim)
         else:
-            out.SetFromVector(servo_torque(mem.ff, mem.qd, mem.vd, mem.kp, mem.kd, q, qd,
-                                           self.jmap.limits))
-            return
-        if not np.isfinite(tau).all():
-            tau = np.where(np.isfinite(tau), tau, 0.0)
-        out.SetFromVector(np.clip(tau, self._lo, self.jmap.limits, out=tau))
+            tau = servo_torque(mem.ff, mem.qd, mem.vd, mem.kp, mem.kd, q, qd, lim)
+        out.SetFromVector(tau)
 
     def _calc_latency(self, context, out):
         mem = self._mem(context)
