@@ -101,8 +101,9 @@ def test_watchdog_trips_on_state_cut_and_damps():
                                                          cut_duration=cut),
                             on_step=on_step)
     assert trips, "watchdog did not trip"
-    # the last state before the cut left at cut_start - 1 ms, arrives ~1 ms later
-    assert cut_start < trips[0] <= cut_start + timeout + 0.003, trips
+    # the last state before the cut left at cut_start - 1 ms, arrives ~1 ms later; the
+    # watchdog is checked at the WBC's ticks
+    assert cut_start < trips[0] <= cut_start + timeout + s.humanoid.wbc_period + 0.003, trips
     m = dict(modes)
     assert m[round(trips[0] + 0.002, 3)] == robot_command_t.MODE_DAMPING
     # latched after the stream is back ...

@@ -11,7 +11,10 @@ from drake_dcm.systems.joint_servo import JointServo, servo_torque
 from drake_dcm.systems.whole_body_controller import NF, STATUS_SIZE, WholeBodyController
 
 robot = load_robot()
-SERVO = ["humanoid.servo.kd_leg=20", "humanoid.servo.kd_upper=5"]
+# torque control: no servo gain
+TORQUE = [f"humanoid.servo.{g}=0" for g in ("kp_leg", "kd_leg", "kp_upper", "kd_upper")]
+# a damping-only servo
+SERVO = TORQUE + ["humanoid.servo.kd_leg=20", "humanoid.servo.kd_upper=5"]
 
 
 @pytest.fixture(scope="module")
@@ -108,7 +111,7 @@ def test_servo_is_wired_in_process_and_sent_over_lcm():
     s = with_settings(load_scenario("paper_fig2"), SERVO)
     diagram, _ = build_humanoid(s, lean=True)
     assert any(sys.get_name() == "joint_servo" for sys in diagram.GetSystems())
-    off, _ = build_humanoid(load_scenario("paper_fig2"), lean=True)
+    off, _ = build_humanoid(with_settings(load_scenario("paper_fig2"), TORQUE), lean=True)
     assert not any(sys.get_name() == "joint_servo" for sys in off.GetSystems())
     rob, _ = run_lockstep(s, 0.05)
     dec = rob.parts["command_decoder"]

@@ -77,7 +77,8 @@ def test_a_loop_behind_real_time_says_so_on_the_status_channel():
     c = ctl.counters()
     assert c["loop_overruns"] == ctl.loop_overruns >= m.loop_overruns
     assert c["loop_lag_max_s"] > 0.4 and c["mpc_overruns"] >= 0 and c["wbc_overruns"] >= 0
-    assert c["commands_sent"] >= 35            # it kept sending (500 Hz)
+    # it kept sending, one command per WBC period
+    assert c["commands_sent"] >= round(0.08 / s.humanoid.wbc_period) - 1
 
 
 def test_a_slow_wbc_sends_its_first_command_while_the_robot_holds():

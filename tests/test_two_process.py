@@ -18,6 +18,8 @@ import time
 
 import pytest
 
+from drake_dcm.config.load import load_scenario
+
 URL = "udpm://239.255.76.67:7667?ttl=0"
 
 
@@ -89,7 +91,9 @@ def test_two_processes_over_udp(route, tmp_path):
     assert m, c_out
     t, dropped, rejected, trips, sent = (float(m[1]), int(m[2]), int(m[3]), int(m[4]),
                                          int(m[5]))
-    assert t == pytest.approx(3.0) and sent >= 1450        # ROBOT_COMMAND at 500 Hz
+    # ROBOT_COMMAND once per WBC period
+    period = load_scenario("paper_comparison").humanoid.wbc_period
+    assert t == pytest.approx(3.0) and sent >= 0.97 * 3.0 / period
     assert rejected == 0 and trips == 0
     # states the controller never saw: lost on the loopback (~0), or left behind in its
     # receive queue while a long step kept the loop busy (DrakeLcm queues one message per
@@ -97,7 +101,7 @@ def test_two_processes_over_udp(route, tmp_path):
     assert dropped < 600
     m = re.search(r"robot-sim: t = ([\d.]+) s .*states sent (\d+).*commands received (\d+)",
                   r_out)
-    assert m and float(m[1]) == pytest.approx(3.0) and int(m[3]) > 1250, r_out
+    assert m and float(m[1]) == pytest.approx(3.0) and int(m[3]) > 0.83 * 3.0 / period, r_out
     if logger is not None and logfile.exists():
         png = tmp_path / "run.png"
         out = subprocess.run(cli + ["plot-log", str(logfile), "--plot", str(png)],

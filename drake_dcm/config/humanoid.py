@@ -48,12 +48,14 @@ class JointServoGains:
     plant step, ``tau = tau_wbc + kp (q_des - q) + kd (v_des - v)``, around the joints'
     motion the WBC solved for (its ``desired_joint_state``). Sent in every
     ``robot_command_t`` (stiffness, damping); in process a JointServo applies it. All zero:
-    torque control, the WBC's torques held between its ticks."""
-    kp_leg: float = param(0.0, "stiffness on the leg joints", unit="N.m/rad", ge=0.0)
-    kd_leg: float = param(0.0, "damping on the leg joints", unit="N.m.s/rad", ge=0.0)
-    kp_upper: float = param(0.0, "stiffness on the torso and arm joints", unit="N.m/rad",
+    torque control, the WBC's torques held between its ticks (then run the WBC at 500 Hz,
+    ``wbc_period: 0.002``). The defaults go with the 125 Hz WBC (docs/RESULTS.md, section
+    11: the same robustness score as 500 Hz torque control at 0.44 of its CPU)."""
+    kp_leg: float = param(200.0, "stiffness on the leg joints", unit="N.m/rad", ge=0.0)
+    kd_leg: float = param(20.0, "damping on the leg joints", unit="N.m.s/rad", ge=0.0)
+    kp_upper: float = param(50.0, "stiffness on the torso and arm joints", unit="N.m/rad",
                             ge=0.0)
-    kd_upper: float = param(0.0, "damping on the torso and arm joints", unit="N.m.s/rad",
+    kd_upper: float = param(5.0, "damping on the torso and arm joints", unit="N.m.s/rad",
                             ge=0.0)
 
     def active(self) -> bool:
@@ -91,14 +93,15 @@ class Humanoid:
                                 "margin below the ground's)", gt=0.0)
     dcm_gain: float = param(3.0, "k of the DCM tracking law, cmp = cmp_des + k (xi - xi_des)",
                             ge=0.0)
-    wbc_period: float = param(0.002, "whole-body QP period (the plant steps at sim.plant_period)",
+    wbc_period: float = param(0.008, "whole-body QP period (the plant steps at sim.plant_period; "
+                              "the robot's joint servo, servo, runs in between)",
                               unit="s", gt=0.0, le=0.1)
     use_hdot: bool = param(True, "feed the MPC's Hdot to the WBC (else 0)")
     use_desired_h: bool = param(True, "the WBC tracks the MPC's planned H (else damps H to 0)")
     pin_landed_feet: bool = param(True, "the MPC's landed footholds are the measured landings")
     respect_contact_size: bool = param(True, "the WBC's contact points at the corners of "
                                        "gait.contact_size")
-    log_period: float = param(0.002, "period of the plant-side loggers", unit="s", gt=0.0, le=1.0)
+    log_period: float = param(0.008, "period of the plant-side loggers", unit="s", gt=0.0, le=1.0)
     swing: Swing = param(doc="", factory=Swing)
     servo: JointServoGains = param(doc="", factory=JointServoGains)
     sensing: Sensing = param(doc="", factory=Sensing)
