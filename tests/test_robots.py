@@ -372,6 +372,7 @@ def test_the_description_sets_the_humanoid_defaults_under_the_scenario():
     assert layer["humanoid"]["swing"] == {"apex": s.humanoid.swing.apex,
                                           "touchdown_depth": s.humanoid.swing.touchdown_depth}
     assert layer["lcm"] == {"damping_leg": s.lcm.damping_leg, "damping_upper": s.lcm.damping_upper}
+    assert layer["humanoid"]["servo"] == dc.asdict(s.humanoid.servo)
     assert dc.asdict(load_scenario("paper_comparison", robot="humanoid")) == \
         dc.asdict(load_scenario("paper_comparison"))
     # TALOS: its description's values, unless the scenario names the field
@@ -401,6 +402,25 @@ def test_a_scenario_value_wins_over_the_robots(tmp_path):
     assert s.humanoid.wbc.all_joint_limits and s.humanoid.max_com_height == g.humanoid.max_com_height
     back = switch_robot(s, "humanoid")
     assert back.humanoid.max_com_height == 0.8 and not back.humanoid.wbc.all_joint_limits
+
+
+def test_a_robots_servo_gains_are_the_scenarios_default(tmp_path):
+    from importlib import resources
+    shipped = (resources.files("drake_dcm.config") / "robots" / "humanoid.yaml").read_text()
+    model = str(resources.files("drake_dcm") / "models" / "humanoid.sdf")
+    desc = tmp_path / "soft.yaml"
+    desc.write_text(shipped.replace("../../models/humanoid.sdf", model)
+                    + "servo: {kp_leg: 120.0, kd_upper: 2.0}\n")
+    s = load_scenario("paper_fig2", robot=str(desc))
+    assert (s.humanoid.servo.kp_leg, s.humanoid.servo.kd_leg, s.humanoid.servo.kd_upper) == \
+        (120.0, 20.0, 2.0)
+    # a scenario's own value wins
+    s = with_settings(load_scenario("paper_fig2", robot=str(desc)), ["humanoid.servo.kp_leg=0"])
+    assert s.humanoid.servo.kp_leg == 0.0 and s.humanoid.servo.kd_upper == 2.0
+    desc.write_text(shipped.replace("../../models/humanoid.sdf", model)
+                    + "servo: {kp_leg: -1.0}\n")
+    with pytest.raises(ConfigError, match="servo.kp_leg: must be >= 0"):
+        load_scenario("paper_fig2", robot=str(desc))
 
 
 def test_humanoid_runs_plan_with_the_robots_sole_and_budget():

@@ -8,9 +8,9 @@ take turns, so that a change in the machine's speed falls on all of them alike:
 
     python tools/realtime_runs.py --runs 5                                 # the default loop
     python tools/realtime_runs.py --runs 5 --variant default= \\
-        --variant servo125="humanoid.wbc_period=0.008 humanoid.log_period=0.008 \\
-        humanoid.servo.kp_leg=200 humanoid.servo.kd_leg=20 humanoid.servo.kp_upper=50 \\
-        humanoid.servo.kd_upper=5"
+        --variant torque500="humanoid.wbc_period=0.002 humanoid.log_period=0.002 \\
+        humanoid.servo.kp_leg=0 humanoid.servo.kd_leg=0 humanoid.servo.kp_upper=0 \\
+        humanoid.servo.kd_upper=0"
 
 One line per run (controller and robot-sim CPU-s per s, fall, watchdog trips, DAMPING
 commands, MPC overruns, the CoM's largest distance from the in-process run at a touchdown),

@@ -84,8 +84,8 @@ class Humanoid:
     """The multibody humanoid: plant contact, walking controller and verdict."""
     robot: str = param("humanoid", "the robot: a shipped description's name (drake-dcm robots) "
                        "or a description YAML path; its description gives the defaults of "
-                       "wbc, max_com_height, swing.apex and touchdown_depth, verdict's fall "
-                       "thresholds and lcm's damping")
+                       "wbc, max_com_height, swing.apex and touchdown_depth, servo, verdict's "
+                       "fall thresholds and lcm's damping")
     max_com_height: float = param(0.80, "a scenario asking for a higher CoM runs at this height "
                                   "(bent knees)", unit="m", gt=0.1)
     ground_friction: float = param(0.8, "Coulomb friction of the ground", gt=0.0)

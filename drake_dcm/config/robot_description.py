@@ -4,8 +4,8 @@ A description names the model file and everything the controller needs to know a
 it that the model itself does not say: the floating-base and torso bodies, the sole
 frames and their contact rectangle, the joint groups (each leg hip to ankle, torso,
 arms, locked joints), the standing posture, limits the model lacks, the upper body's
-angular-momentum budget, the whole-body controller's weights and gains, the DAMPING
-mode's gains and the fall thresholds. ``docs/PORTING.md`` explains each field and how
+angular-momentum budget, the whole-body controller's weights and gains, the joint
+servo's and the DAMPING mode's gains and the fall thresholds. ``docs/PORTING.md`` explains each field and how
 to check a new robot; the shipped ones are ``drake_dcm/config/robots/*.yaml``
 (``drake-dcm robots``).
 
@@ -18,8 +18,8 @@ gives exist in the model is checked when the model is loaded
 
 :func:`scenario_defaults` is what a description contributes to a scenario: the
 defaults of ``humanoid.wbc``, ``humanoid.max_com_height``, ``humanoid.swing.apex`` and
-``touchdown_depth``, the fall thresholds of ``humanoid.verdict`` and the DAMPING gains
-of ``lcm``; a scenario file or ``--set``
+``touchdown_depth``, the joint servo's gains (``humanoid.servo``), the fall thresholds of
+``humanoid.verdict`` and the DAMPING gains of ``lcm``; a scenario file or ``--set``
 that names one of these fields overrides it (:mod:`drake_dcm.config.load`).
 """
 
@@ -31,6 +31,7 @@ from pathlib import Path
 from pydrake.common.yaml import yaml_dump, yaml_load_data, yaml_load_typed
 
 from drake_dcm.config.fields import check_bounds, check_fields, param
+from drake_dcm.config.humanoid import JointServoGains
 from drake_dcm.config.wbc import WbcParams, walking_wbc_params
 from drake_dcm.errors import ConfigError
 
@@ -245,6 +246,8 @@ class RobotDescription:
                            factory=walking_wbc_params)
     swing: SwingDefaults = param(doc="", factory=SwingDefaults)
     damping: Damping = param(doc="", factory=Damping)
+    servo: JointServoGains = param(doc="the robot driver's joint PD between whole-body commands "
+                                   "(the default of humanoid.servo)", factory=JointServoGains)
     fall: Fall = param(doc="", factory=Fall)
     pd_gains: PdGains = param(doc="", factory=PdGains)
 
@@ -331,6 +334,7 @@ def scenario_defaults(d: RobotDescription) -> dict:
             "verdict": {"fall_pelvis_height": d.fall.pelvis_height,
                         "fall_tilt_deg": d.fall.tilt_deg},
             "swing": {"apex": d.swing.apex, "touchdown_depth": d.swing.touchdown_depth},
+            "servo": {f.name: getattr(d.servo, f.name) for f in dc.fields(d.servo)},
         },
         "lcm": {"damping_leg": d.damping.leg, "damping_upper": d.damping.upper},
     }
