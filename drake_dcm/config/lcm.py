@@ -36,7 +36,7 @@ class LcmConfig:
     mpc_time_limit: float = param(0.0015, "controller: wall-clock limit of an MPC solve, set as "
                                   "its mpc.solver.time_limit (0: none)", unit="s", ge=0.0,
                                   le=10.0)
-    # two command periods at the WBC's 500 Hz: a step this late has missed a command
+    # four robot states (1 kHz) behind; at a 500 Hz WBC, two missed commands
     loop_lag_limit: float = param(0.004, "controller: a loop step that ends more than this "
                                   "behind real time counts as a loop overrun (on the status "
                                   "channel)", unit="s", gt=0.0, le=10.0)

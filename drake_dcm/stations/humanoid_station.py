@@ -20,7 +20,8 @@ monitor, early capture) and :mod:`drake_dcm.evaluation.humanoid_log` /
 :mod:`drake_dcm.evaluation.humanoid_metrics` make its log and verdict.
 
 Rates: plant ``sim.plant_period`` (1 kHz), whole-body QP and swing-foot latch
-``humanoid.wbc_period`` (500 Hz), MPC ``mpc.period``. A limited contact surface
+``humanoid.wbc_period`` (125 Hz; the joint servo of ``humanoid.servo`` at every plant step
+in between), MPC ``mpc.period``. A limited contact surface
 (``gait.contact_size``) is respected by the WBC: its contact forces act at the
 corners of the patch centred under each sole, so the measured CoP stays in the
 patch (reported as ``measured_cop_outside_patch_m``) and the CMP offset the

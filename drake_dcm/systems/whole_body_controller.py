@@ -1,4 +1,4 @@
-"""WholeBodyController: a floating-base inverse-dynamics QP (OSQP), 1 kHz or 500 Hz.
+"""WholeBodyController: a floating-base inverse-dynamics QP (OSQP), every ``params.period``.
 
 Drake's InverseDynamicsController rejects floating-base robots, so this system
 writes the QP itself. Decision variables ``y = [vdot (nv), f (24)]``:
