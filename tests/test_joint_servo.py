@@ -131,3 +131,16 @@ def test_servo_keeps_the_quarter_rate_loop_upright_through_the_fig2_push():
     recovered, fell_at = run_humanoid_verdict(
         with_settings(load_scenario("paper_fig2"), base + SERVO))
     assert fell_at is None and recovered
+
+
+def test_torque_control_at_a_slow_wbc_gets_a_note():
+    from drake_dcm.config.humanoid import humanoid_scenario
+
+    def notes(settings):
+        return [n for n in humanoid_scenario(with_settings(load_scenario("paper_fig2"),
+                                                           settings))[1]
+                if "torque control" in n]
+    assert notes([]) == []                        # the default: the servo is on
+    assert notes(TORQUE + ["humanoid.wbc_period=0.002"]) == []
+    (n,) = notes(TORQUE)
+    assert "humanoid.wbc_period 8 ms" in n

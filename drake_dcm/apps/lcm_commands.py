@@ -147,6 +147,8 @@ def cmd_controller(args) -> int:
                              log=bool(args.log))
     duration = _duration(args, proc)
     print(f"controller: {s.name} on {c.url}, waiting for {c.state_channel} ...", flush=True)
+    for n in proc.parts["notes"]:
+        print("controller: note: " + n, flush=True)
     with _Interrupt() as intr:
         try:
             proc.wait_first_state(interrupt=intr)

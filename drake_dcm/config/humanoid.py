@@ -10,6 +10,7 @@ import copy
 import dataclasses as dc
 
 from drake_dcm.config.fields import param
+from drake_dcm.config.servo import JointServoGains
 from drake_dcm.config.wbc import WbcParams, walking_wbc_params
 
 
@@ -40,27 +41,6 @@ class Sensing:
     log_cop_force: float = param(1.0, "the log's measured CoP and CMP need this much total "
                                  "normal force (else they are the CoM's ground point)",
                                  unit="N", gt=0.0)
-
-
-@dc.dataclass
-class JointServoGains:
-    """The robot's joint servo between whole-body commands: the PD its driver runs at every
-    plant step, ``tau = tau_wbc + kp (q_des - q) + kd (v_des - v)``, around the joints'
-    motion the WBC solved for (its ``desired_joint_state``). Sent in every
-    ``robot_command_t`` (stiffness, damping); in process a JointServo applies it. All zero:
-    torque control, the WBC's torques held between its ticks (then run the WBC at 500 Hz,
-    ``wbc_period: 0.002``). The defaults go with the 125 Hz WBC (docs/RESULTS.md, sections
-    11 and 12: the same robustness score as 500 Hz torque control at a third to two thirds of
-    its CPU)."""
-    kp_leg: float = param(200.0, "stiffness on the leg joints", unit="N.m/rad", ge=0.0)
-    kd_leg: float = param(20.0, "damping on the leg joints", unit="N.m.s/rad", ge=0.0)
-    kp_upper: float = param(50.0, "stiffness on the torso and arm joints", unit="N.m/rad",
-                            ge=0.0)
-    kd_upper: float = param(5.0, "damping on the torso and arm joints", unit="N.m.s/rad",
-                            ge=0.0)
-
-    def active(self) -> bool:
-        return any(g > 0.0 for g in (self.kp_leg, self.kd_leg, self.kp_upper, self.kd_upper))
 
 
 @dc.dataclass
@@ -111,12 +91,17 @@ class Humanoid:
     verdict: HumanoidVerdict = param(doc="", factory=HumanoidVerdict)
 
 
+# the WBC period torque control (no servo gain) was tuned and measured at [s]
+TORQUE_CONTROL_PERIOD = 0.002
+
+
 def humanoid_scenario(s):
     """A copy of the scenario ``s`` the humanoid can run, and notes on what was changed:
     the CoM height capped at ``humanoid.max_com_height``; the MPC's sole (``robot.foot_*``)
     and upper-body budget (``robot.hdot_max``, ``robot.h_max``) capped at the robot's
     (its description's ``sole`` and ``upper_body``); a note when ``robot.mass`` is more
-    than 5 % off the model's."""
+    than 5 % off the model's, and one for torque control at a WBC period longer than
+    :data:`TORQUE_CONTROL_PERIOD`."""
     from drake_dcm.robots import load_robot
     s = copy.deepcopy(s)
     notes = []
@@ -137,6 +122,11 @@ def humanoid_scenario(s):
             notes.append(f"robot.{field} {value:g} is more than the {robot.name} has ({what} "
                          f"{cap:g}); the MPC plans with {cap:g}")
             setattr(s.robot, field, float(cap))
+    if not s.humanoid.servo.active() and s.humanoid.wbc_period > TORQUE_CONTROL_PERIOD + 1e-9:
+        notes.append(f"torque control (humanoid.servo all 0) at humanoid.wbc_period "
+                     f"{s.humanoid.wbc_period * 1e3:g} ms: the torques are held between the "
+                     f"WBC's ticks; torque control was measured at "
+                     f"{TORQUE_CONTROL_PERIOD * 1e3:g} ms (docs/RESULTS.md, section 11)")
     m = robot.mass()
     if abs(s.robot.mass - m) > 0.05 * m:
         notes.append(f"robot.mass {s.robot.mass:g} kg: the {robot.name} model weighs "

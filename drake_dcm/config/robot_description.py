@@ -31,7 +31,7 @@ from pathlib import Path
 from pydrake.common.yaml import yaml_dump, yaml_load_data, yaml_load_typed
 
 from drake_dcm.config.fields import check_bounds, check_fields, param
-from drake_dcm.config.humanoid import JointServoGains
+from drake_dcm.config.servo import JointServoGains
 from drake_dcm.config.wbc import WbcParams, walking_wbc_params
 from drake_dcm.errors import ConfigError
 
