@@ -5,9 +5,9 @@ it that the model itself does not say: the floating-base and torso bodies, the s
 frames and their contact rectangle, the joint groups (each leg hip to ankle, torso,
 arms, locked joints), the standing posture, limits the model lacks, the upper body's
 angular-momentum budget, the whole-body controller's weights and gains, the joint
-servo's and the DAMPING mode's gains and the fall thresholds. ``docs/PORTING.md`` explains each field and how
-to check a new robot; the shipped ones are ``drake_dcm/config/robots/*.yaml``
-(``drake-dcm robots``).
+servo's and the DAMPING mode's gains and the fall thresholds. ``docs/PORTING.md``
+explains each field and how to check a new robot; the shipped ones are
+``drake_dcm/config/robots/*.yaml`` (``drake-dcm robots``).
 
 :func:`load_description` reads one (a shipped name or a YAML path) with the scenario
 loader's field checks: an unknown field, a value of the wrong type or outside its
