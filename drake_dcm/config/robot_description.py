@@ -330,11 +330,11 @@ def scenario_defaults(d: RobotDescription) -> dict:
     return {
         "humanoid": {
             "max_com_height": d.standing.max_com_height,
-            "wbc": {f.name: getattr(d.wbc, f.name) for f in dc.fields(d.wbc)},
+            "wbc": dc.asdict(d.wbc),
             "verdict": {"fall_pelvis_height": d.fall.pelvis_height,
                         "fall_tilt_deg": d.fall.tilt_deg},
             "swing": {"apex": d.swing.apex, "touchdown_depth": d.swing.touchdown_depth},
-            "servo": {f.name: getattr(d.servo, f.name) for f in dc.fields(d.servo)},
+            "servo": dc.asdict(d.servo),
         },
         "lcm": {"damping_leg": d.damping.leg, "damping_upper": d.damping.upper},
     }
