@@ -432,14 +432,15 @@ def _tick_walk(wbc, context, inputs):
                            status[[0, 2, 4]]])     # (not the measured times)
 
 
-@pytest.mark.parametrize("params", [walking_wbc_params(), WbcParams()],
-                         ids=["walking", "default"])
+@pytest.mark.parametrize("params", [walking_wbc_params(), WbcParams(),
+                                    WbcParams(backend="osqp")],
+                         ids=["walking", "default", "osqp"])
 def test_a_cloned_context_branches_exactly(standing, params):
-    """The warm start is in the Context and the OSQP problems are caches: a Context
+    """The warm start is in the Context and the solver workspaces are caches: a Context
     cloned mid-run continues exactly like the original, even with another Context's
     solves in between, and so does a copy of its state in a second controller (fresh
-    OSQP problems). (With the OSQP iterates kept in the problems from solve to solve,
-    the branches differ.)"""
+    workspaces). (With the OSQP iterates kept in the problems from solve to solve,
+    the OSQP branches differ.)"""
     plant, ctx, _ = standing
     rng = np.random.default_rng(3)
     seq = [_walking_inputs(plant, ctx, k, rng) for k in range(14)]
@@ -477,14 +478,69 @@ def test_status_reports_times_and_iterations(standing):
     warm = wbc.warm_start(context)
     np.testing.assert_allclose(warm.x[plant.num_velocities():], f, rtol=0, atol=1e-9)
     assert warm.dual[3].any() and not warm.dual[:3].any()    # double support only
-    # warm-started from it, the same QP needs fewer iterations
+
+
+def test_osqp_warm_start_saves_iterations(standing):
+    """With the OSQP back end the warm start is the solve's start: the same QP again,
+    from the solution and dual of the first solve, takes fewer iterations."""
+    plant, ctx, _ = standing
+    wbc = WholeBodyController(plant, mu=0.7, params=WbcParams(backend="osqp"))
+    context = wbc.CreateDefaultContext()
+    _fix_inputs(wbc, context, plant.GetPositionsAndVelocities(ctx),
+                plant.CalcCenterOfMassPositionInWorld(ctx))
+    _, _, status = _tick(wbc, context)
     _, _, status2 = _tick(wbc, context)
-    assert status2[4] < iterations
+    assert status[0] == status2[0] == 1.0
+    assert status2[4] < status[4]
+
+
+def test_daqp_and_tight_osqp_find_the_same_solution(standing):
+    """DAQP solves each QP exactly; OSQP at a tight tolerance converges to the same
+    solution: over a made-up walk (double and single support) the torques, forces and
+    accelerations agree (the cost is flat in some directions, hence the tolerances)."""
+    plant, ctx, _ = standing
+    rng = np.random.default_rng(5)
+    seq = [_walking_inputs(plant, ctx, k, rng) for k in range(7)]
+    exact = WholeBodyController(plant, mu=0.7, params=WbcParams(backend="daqp"))
+    tight = WholeBodyController(plant, mu=0.7, params=WbcParams(
+        backend="osqp", eps=1e-9, max_iter=100000, check_termination=1))
+    z = np.zeros(3)
+    for x, com, sched, swing in seq:
+        a = exact.solve(x, com, z, z, z, sched, swing)
+        b = tight.solve(x, com, z, z, z, sched, swing)
+        assert a.ok and b.ok
+        assert a.iterations < 100
+        np.testing.assert_allclose(a.tau, b.tau, atol=0.05)
+        np.testing.assert_allclose(a.forces, b.forces, atol=0.05)
+        np.testing.assert_allclose(a.vdot, b.vdot, atol=1e-3)
+
+
+def test_a_failed_daqp_solve_falls_back_to_osqp(standing):
+    """Where DAQP reports no solution, the tick is OSQP's (warm-started from the
+    Context), not the fallback torques."""
+    plant, ctx, _ = standing
+    x = plant.GetPositionsAndVelocities(ctx)
+    c = plant.CalcCenterOfMassPositionInWorld(ctx)
+    z = np.zeros(3)
+
+    class Failing:
+        @staticmethod
+        def solve(H, f, A, bu, bl, sense, **kw):
+            return np.zeros(len(f)), 0.0, -4, {"iterations": 7, "lam": np.zeros(len(bu))}
+
+    wbc = WholeBodyController(plant, mu=0.7)
+    wbc._daqp = Failing
+    osqp = WholeBodyController(plant, mu=0.7, params=WbcParams(backend="osqp"))
+    a = wbc.solve(x, c, z, z, z, [1, 1], np.zeros(12))
+    b = osqp.solve(x, c, z, z, z, [1, 1], np.zeros(12))
+    assert a.ok and b.ok
+    np.testing.assert_array_equal(a.tau, b.tau)
+    assert a.iterations == b.iterations
 
 
 def test_drake_backend_agrees(standing):
     """The Drake OsqpSolver back end (the full problem, set up per solve) finds the same
-    static forces as the persistent OSQP problems."""
+    static forces as the default (DAQP on the contact mode's reduced problem)."""
     plant, ctx, wbc = standing
     x = plant.GetPositionsAndVelocities(ctx)
     c = plant.CalcCenterOfMassPositionInWorld(ctx)
@@ -529,16 +585,19 @@ def test_all_joint_limits_stop_an_arm_in_time(standing):
     assert rows[True][0] - rows[False][0] == 8 + 6 and rows[True][1] == robot.num_joints
 
 
+@pytest.mark.parametrize("backend", ["daqp", "osqp"])
 @pytest.mark.parametrize("sched", [(1.0, 1.0), (1.0, 0.0)])
-def test_cost_is_the_weighted_least_squares_of_the_tasks(standing, sched):
+def test_cost_is_the_weighted_least_squares_of_the_tasks(standing, sched, backend):
     """The QP's cost after a solve is the weighted sum of the task residuals and of the
     torque term: Q = 2 A^T W A + 2 w_tau (S A_dyn)^T (S A_dyn) + 2 diag(reg),
     lin = -2 A^T W b + 2 w_tau (S A_dyn)^T S h, from the task rows, weights and the
     dynamics rows the solve built (h = C v - tau_g + joint damping at the state), and the
-    contact mode's OSQP values are its entries in the scaled variables (``reg`` holds
-    the factor 2)."""
+    contact mode's problem (DAQP's dense cost, OSQP's upper triangle) is its entries in
+    the scaled variables (``reg`` holds the factor 2)."""
     plant, ctx, _ = standing
-    wbc = WholeBodyController(plant, mu=0.7, params=walking_wbc_params())
+    params = walking_wbc_params()
+    params.backend = backend
+    wbc = WholeBodyController(plant, mu=0.7, params=params)
     rng = np.random.default_rng(3)
     pc = plant.CreateDefaultContext()
     plant.SetPositions(pc, plant.GetPositions(ctx))
@@ -566,7 +625,12 @@ def test_cost_is_the_weighted_least_squares_of_the_tasks(standing, sched):
     md = wbc._modes[(sched[0] > 0.5, sched[1] > 0.5)]
     vi, d = md["vi"], md["d"]
     Qr = (d[:, None] * Q[np.ix_(vi, vi)] * d[None, :])
-    Pr = md["Pm"].copy()
-    Pr.data = md["Px"]
-    assert np.abs(Pr.toarray() - np.triu(Qr)).max() < 1e-12 * np.abs(Qr).max()
+    if backend == "osqp":
+        Pr = md["Pm"].copy()
+        Pr.data = md["Px"]
+        Pr = Pr.toarray()
+        Qr = np.triu(Qr)
+    else:
+        Pr = (wbc._kbuf["Q"].ravel()[md["H_flat"]] * md["dH"]).reshape(len(vi), len(vi))
+    assert np.abs(Pr - Qr).max() < 1e-12 * np.abs(Qr).max()
     assert np.abs(md["q"] - d * lin[vi]).max() < 1e-12 * max(np.abs(lin).max(), 1.0)

@@ -78,9 +78,10 @@ class WbcParams:
     w_tau: float = param(1e-6, "regularisation of the joint torques", ge=0.0)
     fallback_damping: float = param(5.0, "joint damping of the fallback torques", unit="N.m.s/rad",
                                     ge=0.0)
-    # solver (OSQP)
+    # solver (DAQP; OSQP's settings apply where it is used)
     eps: float = param(1e-5, "OSQP eps_abs = eps_rel", gt=0.0, le=1.0)
-    max_iter: int = param(4000, "OSQP iteration cap per solve", ge=1, le=100000)
+    max_iter: int = param(4000, "QP iteration cap per solve (DAQP's and OSQP's)", ge=1,
+                          le=100000)
     polish: bool = param(True, "OSQP solution polishing")
     rho: float = param(0.1, "OSQP initial ADMM step", gt=0.0)
     adaptive_rho: bool = param(True, "OSQP rho adaptation")
@@ -91,9 +92,11 @@ class WbcParams:
     check_termination: int = param(0, "OSQP termination check every n iterations (0: OSQP's "
                                    "default)", ge=0, le=100000)
     scaling: int = param(10, "OSQP Ruiz scaling iterations", ge=0, le=100)
-    backend: str = param("osqp", "osqp: persistent OSQP problems updated in place; drake: "
+    backend: str = param("daqp", "daqp: each tick's QP solved exactly by DAQP (a dual "
+                         "active-set method for dense QPs), OSQP where it fails; osqp: "
+                         "persistent OSQP problems updated in place, warm-started; drake: "
                          "Drake's OsqpSolver on a MathematicalProgram (tests)",
-                         choices=("osqp", "drake"))
+                         choices=("daqp", "osqp", "drake"))
 
 
 def walking_wbc_params() -> WbcParams:

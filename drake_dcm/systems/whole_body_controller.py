@@ -1,4 +1,4 @@
-"""WholeBodyController: a floating-base inverse-dynamics QP (OSQP), every ``params.period``.
+"""WholeBodyController: a floating-base inverse-dynamics QP (DAQP), every ``params.period``.
 
 Drake's InverseDynamicsController rejects floating-base robots, so this system
 writes the QP itself. Decision variables ``y = [vdot (nv), f (24)]``:
@@ -89,15 +89,24 @@ Output ports (held in discrete state, updated every ``params.period``)
                        joint servo (:class:`~drake_dcm.systems.joint_servo.JointServo`,
                        the command's desired position and velocity).
 
+Solvers (``params.backend``)
+  * ``daqp`` (default): DAQP, a dual active-set method for dense QPs, on the contact
+    mode's reduced problem, solved exactly from scratch at every tick (about 60 us for
+    the 50 variables and 88 rows of double support, against OSQP's matrix update,
+    refactorisation and ADMM iterations); a solve DAQP reports as failed goes to OSQP
+    as below before the fallback.
+  * ``osqp``: persistent OSQP problems, values updated in place, warm-started.
+  * ``drake``: Drake's OsqpSolver on a MathematicalProgram of the full problem (tests).
+
 State (all in the Context, so that a cloned Context branches the run exactly)
   * the outputs above (one discrete group);
   * the warm start (a second discrete group, :class:`WbcWarmStart`): the last
     successful solution and, per contact mode, the dual of its last successful
-    solve. Every solve starts from them (primal: the last solution, dual: the
-    mode's) with OSQP's step ``params.rho``, which OSQP adapts within that solve
-    only: OSQP adapts rho every ``adaptive_rho_interval`` iterations, more than most
-    warm-started solves take, so a rho carried over would keep a value adapted once
-    at a poor start.
+    solve (DAQP's multipliers or OSQP's). OSQP starts from them (primal: the last
+    solution, dual: the mode's) with its step ``params.rho``, which OSQP adapts within
+    that solve only: OSQP adapts rho every ``adaptive_rho_interval`` iterations, more
+    than most warm-started solves take, so a rho carried over would keep a value
+    adapted once at a poor start. DAQP does not use them.
 
 The OSQP workspaces (one per contact mode: sparsity pattern, KKT factorisation), the
 internal plant context and the QP's matrices are caches and scratch space: a solve
@@ -136,10 +145,10 @@ STATUS_SIZE = 5
 # an actuator without an effort limit in the model gets this one [N m]: large enough
 # never to bind, finite so that the QP rows stay well scaled
 _NO_EFFORT_LIMIT = 1e4
-# OSQP takes +-1e30 as "no bound"
-_OSQP_INF = 1e30
+# "no bound": OSQP and DAQP take +-1e30 as infinite
+_INF = 1e30
 # a row without bounds: (l, u) = (-inf, inf)
-_NO_BOUNDS = np.array([[-np.inf], [np.inf]])
+_NO_BOUNDS = np.array([[-_INF], [_INF]])
 
 
 @dataclasses.dataclass
@@ -416,7 +425,7 @@ class WholeBodyController(LeafSystem):
         self._A_full[self._r_fb, nv:] = np.eye(NF)
         self._A_full[self._r_lim.start + np.arange(n_lim), self._lim_v] = 1.0
         # the bounds l, u as the rows of one array (a block of both is one operation)
-        self._lu_full = np.array([np.full(self._m, -np.inf), np.full(self._m, np.inf)])
+        self._lu_full = np.array([np.full(self._m, -_INF), np.full(self._m, _INF)])
         self._l_full, self._u_full = self._lu_full
         self._u_full[self._r_fr] = 0.0
 
@@ -542,7 +551,11 @@ class WholeBodyController(LeafSystem):
                        h_des, swing_target, self.posture_reference(z_ref), stance, md)
         A, l, u, Q, lin = self._A_full, self._l_full, self._u_full, kb["Q"], kb["lin"]
         if self._osqp is not None:
-            sol, iters, warm = self._solve_osqp(md, stance, warm)
+            sol = None
+            if self._daqp is not None:
+                sol, iters, warm = self._solve_daqp(md, warm)
+            if sol is None:     # (DAQP failed: OSQP, warm-started, before the fallback)
+                sol, iters, warm = self._solve_osqp(md, stance, warm)
         else:
             sol, iters, warm = self._solve_drake(Q, lin, A, l, u, warm)
         if sol is None or not np.isfinite(sol).all():
@@ -550,8 +563,7 @@ class WholeBodyController(LeafSystem):
             out.iterations = iters
             return out
         warm.x = sol
-        tau = np.minimum(np.maximum((self._A_dyn @ sol)[self._v_act] + h[self._v_act],
-                                    self._neg_effort), self._effort)
+        tau = np.minimum(np.maximum(kb["SA"] @ sol + kb["Sh"], self._neg_effort), self._effort)
         return WbcSolution(True, tau, sol[nv:], sol[:nv], time.perf_counter() - t0,
                            time.thread_time() - c0, iters, warm)
 
@@ -641,8 +653,9 @@ class WholeBodyController(LeafSystem):
         lin = kb["lin"]
         np.matmul(G.T, sw * bs, out=lin)
         np.negative(lin, out=lin)
-        SA = A_dyn[ix["v_act"]]
-        Sh = h[ix["v_act"]]
+        # the actuated rows of the dynamics: tau = SA y + Sh (the torques of the solution)
+        SA = kb["SA"] = A_dyn[ix["v_act"]]
+        Sh = kb["Sh"] = h[ix["v_act"]]
         # base dynamics and torque limits
         br = ix["base_rows"]
         A[self._r_base] = A_dyn[br]
@@ -677,11 +690,8 @@ class WholeBodyController(LeafSystem):
                         / (Tk * Tk)
                     u[r] = max(min(u[r], hi), l[r])
         if md is not None:      # the contact mode's reduced problem, scaled variables
-            ri = md["ri"]
-            np.multiply(Q.ravel()[md["P_flat"]], md["dPP"], out=md["Px"])
-            np.multiply(A.ravel()[md["A_flat"]], md["dA"], out=md["Ax"])
             np.multiply(lin[md["vi"]], md["d"], out=md["q"])
-            np.clip(lu[:, ri], -_OSQP_INF, _OSQP_INF, out=md["lu"])
+            np.take(lu, md["ri"], axis=1, out=md["lu"])
 
     def _solve_drake(self, Q, lin, A, l, u, warm):
         """Drake's OsqpSolver on the full problem, from the last solution (it sets
@@ -783,7 +793,7 @@ class WholeBodyController(LeafSystem):
                           Jc=np.zeros((N_FEET, 12, nv)), pc=np.zeros((N_FEET, 3, N_CORNERS)),
                           Xp=np.zeros((N_FEET, 3)), e_rot=np.zeros((4, 3)),
                           Jw_o=np.zeros((2, 3, nv)), bias_o=np.zeros((2, 3)),
-                          Q=np.zeros((ny, ny)), lin=np.zeros(ny))
+                          Q=np.zeros((ny, ny)), lin=np.zeros(ny), SA=None, Sh=None)
 
     def _setup_osqp(self):
         """Persistent OSQP problems with fixed sparsity patterns (``osqp`` package):
@@ -800,7 +810,7 @@ class WholeBodyController(LeafSystem):
         and its primal and dual iterates from the warm start (OSQP's z is then
         ``A x``), so nothing of an earlier solve carries over but what the Context
         holds."""
-        self._osqp = None
+        self._osqp = self._daqp = None
         if self._p.backend == "drake":
             return
         try:
@@ -808,6 +818,9 @@ class WholeBodyController(LeafSystem):
             import scipy.sparse as sp
         except ImportError:           # fall back to Drake's OsqpSolver
             return
+        if self._p.backend == "daqp":
+            import daqp
+            self._daqp = daqp
         nv, ny = self.nv, self._ny
         pat = np.zeros((self._m, ny), dtype=bool)
         pat[self._r_base] = True
@@ -864,10 +877,13 @@ class WholeBodyController(LeafSystem):
         d = self._dscale[vi]
         ny = self._ny
         P_flat, A_flat = vi[pr] * ny + vi[pc], ri[rows] * ny + vi[cols]
-        # index and scale arrays, and the values of the reduced problem (Px, Ax, q, l, u,
-        # written by _assemble)
+        # index and scale arrays, and the values of the reduced problem (q, l, u written
+        # by _assemble, OSQP's Px, Ax by _solve_osqp)
         md = dict(k=_mode_index(mode), rho_adapted=False, vi=vi, ri=ri, d=d, Pm=Pm, Am=Am,
                   P_flat=P_flat, A_flat=A_flat, dPP=d[pr] * d[pc], dA=d[cols],
+                  # the dense cost and rows (DAQP): every entry, row-major
+                  H_flat=(vi[:, None] * ny + vi[None, :]).ravel(), dH=np.outer(d, d).ravel(),
+                  Ad_flat=(ri[:, None] * ny + vi[None, :]).ravel(), dAd=np.tile(d, m),
                   Px=np.zeros(len(P_flat)), Ax=np.zeros(len(A_flat)), q=np.zeros(n),
                   lu=np.zeros((2, m)))
         md["l"], md["u"] = md["lu"]
@@ -902,6 +918,8 @@ class WholeBodyController(LeafSystem):
         k = md["k"]
         vi, ri, d = md["vi"], md["ri"], md["d"]
         Px, Ax, q, l, u = md["Px"], md["Ax"], md["q"], md["l"], md["u"]
+        np.multiply(self._kbuf["Q"].ravel()[md["P_flat"]], md["dPP"], out=Px)
+        np.multiply(self._A_full.ravel()[md["A_flat"]], md["dA"], out=Ax)
         rho = float(self._p.rho)
         ext = self._osqp.get(mode)
         if ext is None or self._p.scaling > 0:
@@ -929,6 +947,36 @@ class WholeBodyController(LeafSystem):
             # a failed solve's iterates are no start: this mode's dual restarts at zero
             return None, iters, out
         out.dual[k, ri] = dual
+        y = np.zeros(self._ny)
+        y[vi] = x * d
+        return y, iters, out
+
+    def _solve_daqp(self, md, warm):
+        """Solve the reduced problem of a contact mode with DAQP, a dual active-set
+        method for dense QPs (Arnstroem, Bemporad & Axehill 2022, IEEE TAC 67(8)):
+        exactly, from scratch (the Cholesky factor of the cost and the active set are
+        this tick's alone; the warm start is not used). The dense problem is the one the
+        OSQP problems hold (scaled variables, ``_mode``). Returns (solution [vdot, f] or
+        None, iterations, the warm start after the solve: the solution and, as this
+        mode's dual, DAQP's multipliers, which have OSQP's sign convention)."""
+        vi, ri, d = md["vi"], md["ri"], md["d"]
+        n, m = len(vi), len(ri)
+        H = np.multiply(self._kbuf["Q"].ravel()[md["H_flat"]], md["dH"]).reshape(n, n)
+        Ad = np.multiply(self._A_full.ravel()[md["Ad_flat"]], md["dAd"]).reshape(m, n)
+        l, u = md["l"], md["u"]
+        # sense 5: an equality row (the dynamics, the stance feet)
+        sense = np.where(l == u, 5, 0).astype(np.intc)
+        x, _, flag, info = self._daqp.solve(H, md["q"], Ad, u, l, sense,
+                                            iter_limit=int(self._p.max_iter))
+        iters = int(info["iterations"])
+        lam = np.asarray(info["lam"])
+        # (a sum of squares is finite only if every entry is: one check for both)
+        if flag < 1 or not math.isfinite(x.dot(x) + lam.dot(lam)):
+            return None, iters, warm
+        out = warm.copy()
+        k = md["k"]
+        out.dual[k] = 0.0
+        out.dual[k, ri] = lam
         y = np.zeros(self._ny)
         y[vi] = x * d
         return y, iters, out
