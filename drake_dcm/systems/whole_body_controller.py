@@ -126,7 +126,7 @@ import time
 
 import numpy as np
 from pydrake.math import RotationMatrix
-from pydrake.multibody.tree import JacobianWrtVariable
+from pydrake.multibody.tree import JacobianWrtVariable, MultibodyForces
 from pydrake.solvers import MathematicalProgram, OsqpSolver, SolverOptions
 from pydrake.systems.framework import LeafSystem
 
@@ -288,6 +288,8 @@ class WholeBodyController(LeafSystem):
             if j.num_velocities() == 1:
                 self._damping[j.velocity_start()] = j.default_damping()
         self._neg_effort = -self._effort
+        self._forces = MultibodyForces(plant)
+        self._zero_nv = np.zeros(self.nv)
         self._q_act = np.array([plant.get_joint_actuator(i).joint().position_start()
                                 for i in plant.GetJointActuatorIndices()])
         # the leg joints (left leg then right, hip to ankle): q, v index, limits
@@ -507,7 +509,10 @@ class WholeBodyController(LeafSystem):
         kV = JacobianWrtVariable.kV
 
         M = p.CalcMassMatrix(ctx)
-        h = p.CalcBiasTerm(ctx) - p.CalcGravityGeneralizedForces(ctx) + self._damping * v
+        # h = C(q, v) v - tau_g + D v in one call: the inverse dynamics at zero acceleration
+        # under the force elements (gravity) and the joints' damping
+        p.CalcForceElementsContribution(ctx, self._forces)
+        h = p.CalcInverseDynamics(ctx, self._zero_nv, self._forces)
         c = p.CalcCenterOfMassPositionInWorld(ctx)
         cd = p.CalcCenterOfMassTranslationalVelocityInWorld(ctx)
         L = p.CalcSpatialMomentumInWorldAboutPoint(ctx, c).rotational()
@@ -691,7 +696,7 @@ class WholeBodyController(LeafSystem):
                     u[r] = max(min(u[r], hi), l[r])
         if md is not None:      # the contact mode's reduced problem, scaled variables
             np.multiply(lin[md["vi"]], md["d"], out=md["q"])
-            np.take(lu, md["ri"], axis=1, out=md["lu"])
+            np.take(lu, md["rid"], axis=1, out=md["lud"])
 
     def _solve_drake(self, Q, lin, A, l, u, warm):
         """Drake's OsqpSolver on the full problem, from the last solution (it sets
@@ -877,15 +882,24 @@ class WholeBodyController(LeafSystem):
         d = self._dscale[vi]
         ny = self._ny
         P_flat, A_flat = vi[pr] * ny + vi[pc], ri[rows] * ny + vi[cols]
-        # index and scale arrays, and the values of the reduced problem (q, l, u written
-        # by _assemble, OSQP's Px, Ax by _solve_osqp)
+        # index and scale arrays, and the values of the reduced problem (q and DAQP's
+        # bounds lud written by _assemble, OSQP's Px, Ax, l, u by _solve_osqp)
+        # DAQP's rows (positions in ri): without the bounds on the tangential forces, which
+        # the friction pyramids and the normal-force bound imply while mu <= 1 (a
+        # redundant row costs DAQP as much as any other)
+        tangential = self._r_fb.start + np.flatnonzero(np.arange(NF) % 3 != 2)
+        rd = np.flatnonzero(~np.isin(ri, tangential)) if self._mu <= 1.0 else np.arange(m)
         md = dict(k=_mode_index(mode), rho_adapted=False, vi=vi, ri=ri, d=d, Pm=Pm, Am=Am,
                   P_flat=P_flat, A_flat=A_flat, dPP=d[pr] * d[pc], dA=d[cols],
                   # the dense cost and rows (DAQP): every entry, row-major
                   H_flat=(vi[:, None] * ny + vi[None, :]).ravel(), dH=np.outer(d, d).ravel(),
-                  Ad_flat=(ri[:, None] * ny + vi[None, :]).ravel(), dAd=np.tile(d, m),
+                  rd=rd, rid=ri[rd], Ad_flat=(ri[rd, None] * ny + vi[None, :]).ravel(),
+                  dAd=np.tile(d, len(rd)),
+                  # DAQP's row kinds: 5 an equality (the base dynamics, the stance feet), 0
+                  # two-sided bounds
+                  sense=np.where(ri[rd] < self._r_st.stop, 5, 0).astype(np.intc),
                   Px=np.zeros(len(P_flat)), Ax=np.zeros(len(A_flat)), q=np.zeros(n),
-                  lu=np.zeros((2, m)))
+                  lu=np.zeros((2, m)), lud=np.zeros((2, len(rd))))
         md["l"], md["u"] = md["lu"]
         self._modes[mode] = md
         return md
@@ -920,6 +934,7 @@ class WholeBodyController(LeafSystem):
         Px, Ax, q, l, u = md["Px"], md["Ax"], md["q"], md["l"], md["u"]
         np.multiply(self._kbuf["Q"].ravel()[md["P_flat"]], md["dPP"], out=Px)
         np.multiply(self._A_full.ravel()[md["A_flat"]], md["dA"], out=Ax)
+        np.take(self._lu_full, ri, axis=1, out=md["lu"])
         rho = float(self._p.rho)
         ext = self._osqp.get(mode)
         if ext is None or self._p.scaling > 0:
@@ -959,14 +974,14 @@ class WholeBodyController(LeafSystem):
         OSQP problems hold (scaled variables, ``_mode``). Returns (solution [vdot, f] or
         None, iterations, the warm start after the solve: the solution and, as this
         mode's dual, DAQP's multipliers, which have OSQP's sign convention)."""
-        vi, ri, d = md["vi"], md["ri"], md["d"]
-        n, m = len(vi), len(ri)
+        vi, rd, d = md["vi"], md["rd"], md["d"]
+        n, m = len(vi), len(rd)
         H = np.multiply(self._kbuf["Q"].ravel()[md["H_flat"]], md["dH"]).reshape(n, n)
         Ad = np.multiply(self._A_full.ravel()[md["Ad_flat"]], md["dAd"]).reshape(m, n)
-        l, u = md["l"], md["u"]
-        # sense 5: an equality row (the dynamics, the stance feet)
-        sense = np.where(l == u, 5, 0).astype(np.intc)
-        x, _, flag, info = self._daqp.solve(H, md["q"], Ad, u, l, sense,
+        l, u = md["lud"]
+        # (DAQP reads an array's memory as contiguous whatever its strides: every
+        # argument is a contiguous array)
+        x, _, flag, info = self._daqp.solve(H, md["q"], Ad, u, l, md["sense"],
                                             iter_limit=int(self._p.max_iter))
         iters = int(info["iterations"])
         lam = np.asarray(info["lam"])
@@ -976,7 +991,7 @@ class WholeBodyController(LeafSystem):
         out = warm.copy()
         k = md["k"]
         out.dual[k] = 0.0
-        out.dual[k, ri] = lam
+        out.dual[k, md["rid"]] = lam
         y = np.zeros(self._ny)
         y[vi] = x * d
         return y, iters, out
