@@ -4,7 +4,9 @@ Each run starts ``lcm-logger`` (in its own process group, so that stopping it st
 logger binary and not only its console-script wrapper), ``drake-dcm robot-sim SCENARIO --log``
 and ``drake-dcm controller SCENARIO``, waits for both, stops the logger and compares the
 robot's log with an in-process run of the same settings (``drake-dcm compare-logs``). Variants
-take turns, so that a change in the machine's speed falls on all of them alike:
+take turns, so that a change in the machine's speed falls on all of them alike. A variant's
+settings go to both processes (robot-side ones, such as ``lcm.state_period``, act in
+robot-sim; each process ignores the other's):
 
     python tools/realtime_runs.py --runs 5                                 # the default loop
     python tools/realtime_runs.py --runs 5 --variant default= \\
@@ -66,7 +68,7 @@ def run_once(cli, logger_exe, scenario, sets, extra, inproc, folder, tag):
     logger = subprocess.Popen([logger_exe, "-s", log], stdout=subprocess.DEVNULL,
                               stderr=subprocess.DEVNULL, start_new_session=True)
     try:
-        sim = subprocess.Popen([cli, "robot-sim", scenario, "--log", robot_log],
+        sim = subprocess.Popen([cli, "robot-sim", scenario, *sets, "--log", robot_log],
                                stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         time.sleep(0.5)
         ctl = subprocess.run([cli, "controller", scenario, *sets, *extra],
