@@ -92,7 +92,7 @@ Output ports (held in discrete state, updated every ``params.period``)
 Solvers (``params.backend``)
   * ``daqp`` (default): DAQP, a dual active-set method for dense QPs, on the contact
     mode's reduced problem, solved exactly from scratch at every tick (about 60 us for
-    the 50 variables and 88 rows of double support, against OSQP's matrix update,
+    the 50 variables and 72 rows of double support, against OSQP's matrix update,
     refactorisation and ADMM iterations); a solve DAQP reports as failed goes to OSQP
     as below before the fallback.
   * ``osqp``: persistent OSQP problems, values updated in place, warm-started.
