@@ -494,15 +494,18 @@ def test_osqp_warm_start_saves_iterations(standing):
     assert status2[4] < status[4]
 
 
-def test_daqp_and_tight_osqp_find_the_same_solution(standing):
+@pytest.mark.parametrize("mu", [0.7, 1.5])
+def test_daqp_and_tight_osqp_find_the_same_solution(standing, mu):
     """DAQP solves each QP exactly; OSQP at a tight tolerance converges to the same
     solution: over a made-up walk (double and single support) the torques, forces and
-    accelerations agree (the cost is flat in some directions, hence the tolerances)."""
+    accelerations agree (the cost is flat in some directions, hence the tolerances).
+    DAQP's problem leaves out the tangential-force bounds only where the friction
+    pyramids imply them (mu <= 1); OSQP's holds every row."""
     plant, ctx, _ = standing
     rng = np.random.default_rng(5)
     seq = [_walking_inputs(plant, ctx, k, rng) for k in range(7)]
-    exact = WholeBodyController(plant, mu=0.7, params=WbcParams(backend="daqp"))
-    tight = WholeBodyController(plant, mu=0.7, params=WbcParams(
+    exact = WholeBodyController(plant, mu=mu, params=WbcParams(backend="daqp"))
+    tight = WholeBodyController(plant, mu=mu, params=WbcParams(
         backend="osqp", eps=1e-9, max_iter=100000, check_termination=1))
     z = np.zeros(3)
     for x, com, sched, swing in seq:
@@ -513,6 +516,9 @@ def test_daqp_and_tight_osqp_find_the_same_solution(standing):
         np.testing.assert_allclose(a.tau, b.tau, atol=0.05)
         np.testing.assert_allclose(a.forces, b.forces, atol=0.05)
         np.testing.assert_allclose(a.vdot, b.vdot, atol=1e-3)
+    for md in exact._modes.values():     # two tangential bounds per corner, 4 per foot
+        stance_feet = int(np.sum(md["vi"] >= plant.num_velocities())) // 12
+        assert len(md["ri"]) - len(md["rd"]) == (8 * stance_feet if mu <= 1.0 else 0)
 
 
 def test_a_failed_daqp_solve_falls_back_to_osqp(standing):
