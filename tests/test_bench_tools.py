@@ -99,6 +99,26 @@ def test_controller_subdiagram_replay_over_a_standing_state():
         bc.humanoid_controller(s, times[::2], np.tile(x, (100, 1)))
 
 
+def test_process_diagram_replay_sends_states_at_the_robots_rate():
+    """The controller process's diagram is fed a state every ``lcm.state_period`` (1 ms),
+    however far apart the recorded states are (one per WBC period, 8 ms), and stepped
+    as often: the framework's cost per step is part of the process's."""
+    s = load_scenario("paper_fig2")
+    from drake_dcm.config.humanoid import humanoid_scenario
+    from drake_dcm.stations.hardware_station import controller_plant
+    from drake_dcm.robots import load_robot
+    s_run, _ = humanoid_scenario(s)
+    plant = controller_plant(s_run)
+    ctx = plant.CreateDefaultContext()
+    load_robot(s_run.humanoid.robot).standing_posture(plant, ctx,
+                                                       com_height=s_run.height.com_height)
+    x = np.concatenate([plant.GetPositions(ctx), np.zeros(plant.num_velocities())])
+    times = np.arange(60) * s_run.humanoid.wbc_period
+    r = bc.hardware_controller(s, times, np.tile(x, (60, 1)), warmup=0.1)
+    assert r["states_per_sim_s"] == pytest.approx(1.0 / s_run.lcm.state_period, rel=0.02)
+    assert r["systems_cpu_per_sim_s"]["robot_state_decoder"] > 0
+
+
 @pytest.fixture(scope="module")
 def route():
     try:

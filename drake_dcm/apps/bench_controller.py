@@ -220,8 +220,10 @@ def humanoid_controller(s, times, states, warmup: float = 0.2):
 def hardware_controller(s, times, states, warmup: float = 0.2):
     """The controller process's diagram (:func:`~drake_dcm.stations.hardware_station.build_hardware`:
     the LCM interface, the controller subdiagram, the status encoder) on an in-process
-    ``memq://`` bus, fed the recorded states as robot_state_t messages at the robot's
-    1 kHz (each recorded state twice), stepped by 1 ms as the controller process steps:
+    ``memq://`` bus, fed the recorded states as robot_state_t messages at the robot's rate
+    (``lcm.state_period``: each state recorded at a WBC period is sent again at every state
+    period until the next one, so the process handles as many messages and takes as many
+    steps as against a robot), stepped by that period as the controller process steps:
     everything the process computes but its real-time pacing. The CPU time of encoding
     and sending those states (the robot's side of the link) is not counted."""
     from pydrake.lcm import DrakeLcm
@@ -247,11 +249,13 @@ def hardware_controller(s, times, states, warmup: float = 0.2):
     sim.Initialize()
     start = None
     replay = 0.0        # CPU s of encoding and sending the states: the robot's work
+    sent = 0            # states sent after the warm-up
     t0 = times[0]
     n = len(times)
+    per_state = max(int(round((times[1] - times[0]) / step)), 1) if n > 1 else 1
     for k in range(n - 1):
-        for half in range(2):
-            t = times[k] - t0 + half * step
+        for i in range(per_state):
+            t = times[k] - t0 + i * step
             if start is None and t >= warmup - 1e-9:
                 timer.reset()
                 start = (t, time.process_time(), time.perf_counter())
@@ -260,6 +264,7 @@ def hardware_controller(s, times, states, warmup: float = 0.2):
             lcm.Publish(channel, state_bytes(jm, states[k], int(round(t * 1e6)), seq))
             if start is not None:
                 replay += time.thread_time() - c1
+                sent += 1
             sim.AdvanceTo(t + step)
     t_s, c0, w0 = start
     cpu, wall = time.process_time() - c0 - replay, time.perf_counter() - w0
@@ -268,6 +273,7 @@ def hardware_controller(s, times, states, warmup: float = 0.2):
         mpc_tick_cpu=timer.samples[(mpc_mod, "_tick")],
         wbc_update_cpu=timer.samples[(wbc_mod, "_discrete_update")]), scenario=s.name)
     r["replay_cpu_per_sim_s"] = float(replay / sim_s)     # not in cpu_per_sim_s
+    r["states_per_sim_s"] = float(sent / sim_s)
     return r
 
 
