@@ -76,8 +76,8 @@ def test_reduced_model_replay_reports_the_tick():
     assert r["cpu_per_sim_s"] >= r["systems_cpu_per_sim_s"]["dcm_mpc_controller"] * 0.9
 
 
-def test_controller_subdiagram_replay_over_a_standing_state():
-    s = load_scenario("paper_fig2")
+def _standing(s):
+    """(the humanoid-adjusted scenario, the robot's standing state [q, 0])."""
     from drake_dcm.config.humanoid import humanoid_scenario
     from drake_dcm.stations.hardware_station import controller_plant
     from drake_dcm.robots import load_robot
@@ -86,7 +86,12 @@ def test_controller_subdiagram_replay_over_a_standing_state():
     ctx = plant.CreateDefaultContext()
     load_robot(s_run.humanoid.robot).standing_posture(plant, ctx,
                                                        com_height=s_run.height.com_height)
-    x = np.concatenate([plant.GetPositions(ctx), np.zeros(plant.num_velocities())])
+    return s_run, np.concatenate([plant.GetPositions(ctx), np.zeros(plant.num_velocities())])
+
+
+def test_controller_subdiagram_replay_over_a_standing_state():
+    s = load_scenario("paper_fig2")
+    s_run, x = _standing(s)
     times = np.arange(200) * s_run.humanoid.wbc_period
     r = bc.humanoid_controller(s, times, np.tile(x, (200, 1)), warmup=0.1)
     shares = r["systems_cpu_per_sim_s"]
@@ -104,15 +109,7 @@ def test_process_diagram_replay_sends_states_at_the_robots_rate():
     however far apart the recorded states are (one per WBC period, 8 ms), and stepped
     as often: the framework's cost per step is part of the process's."""
     s = load_scenario("paper_fig2")
-    from drake_dcm.config.humanoid import humanoid_scenario
-    from drake_dcm.stations.hardware_station import controller_plant
-    from drake_dcm.robots import load_robot
-    s_run, _ = humanoid_scenario(s)
-    plant = controller_plant(s_run)
-    ctx = plant.CreateDefaultContext()
-    load_robot(s_run.humanoid.robot).standing_posture(plant, ctx,
-                                                       com_height=s_run.height.com_height)
-    x = np.concatenate([plant.GetPositions(ctx), np.zeros(plant.num_velocities())])
+    s_run, x = _standing(s)
     times = np.arange(60) * s_run.humanoid.wbc_period
     r = bc.hardware_controller(s, times, np.tile(x, (60, 1)), warmup=0.1)
     assert r["states_per_sim_s"] == pytest.approx(1.0 / s_run.lcm.state_period, rel=0.02)
