@@ -518,7 +518,7 @@ def test_daqp_and_tight_osqp_find_the_same_solution(standing, mu):
         np.testing.assert_allclose(a.vdot, b.vdot, atol=1e-3)
     for md in exact._modes.values():     # two tangential bounds per corner, 4 per foot
         stance_feet = int(np.sum(md["vi"] >= plant.num_velocities())) // 12
-        assert len(md["ri"]) - len(md["rd"]) == (8 * stance_feet if mu <= 1.0 else 0)
+        assert len(md["ri"]) - len(md["rid"]) == (8 * stance_feet if mu <= 1.0 else 0)
 
 
 def test_a_failed_daqp_solve_falls_back_to_osqp(standing):
@@ -621,7 +621,13 @@ def test_cost_is_the_weighted_least_squares_of_the_tasks(standing, sched, backen
     if sched[1] == 0.0:
         assert w[12:18].min() > 0.0 and np.abs(A[12:18]).max() > 0.0     # the swing rows
     v = x[plant.num_positions():]
-    h = plant.CalcBiasTerm(pc) - plant.CalcGravityGeneralizedForces(pc) + wbc._damping * v
+    damping = np.zeros(plant.num_velocities())
+    for ji in plant.GetJointIndices():
+        j = plant.get_joint(ji)
+        if j.num_velocities() == 1:
+            damping[j.velocity_start()] = j.default_damping()
+    assert damping.any()
+    h = plant.CalcBiasTerm(pc) - plant.CalcGravityGeneralizedForces(pc) + damping * v
     SA, Sh = wbc._A_dyn[wbc._v_act], h[wbc._v_act]
     Q = 2.0 * A.T @ (w[:, None] * A) + 2.0 * P.w_tau * SA.T @ SA + np.diag(wbc._reg)
     lin = -2.0 * A.T @ (w * b) + 2.0 * P.w_tau * SA.T @ Sh

@@ -274,20 +274,16 @@ class WholeBodyController(LeafSystem):
         self._pelvis = robot.base_body(plant).body_frame()
         self._torso = robot.torso_body(plant).body_frame()
         self._base_q = robot.base_body(plant).floating_positions_start()
-        # joint velocity indices / damping / effort limits, actuator order
+        # joint velocity indices / effort limits, actuator order
         self._v_act = np.zeros(self.nu, dtype=int)
         self._effort = np.zeros(self.nu)
-        self._damping = np.zeros(self.nv)
         for k, idx in enumerate(plant.GetJointActuatorIndices()):
             act = plant.get_joint_actuator(idx)
             self._v_act[k] = act.joint().velocity_start()
             lim = act.effort_limit()
             self._effort[k] = lim if np.isfinite(lim) else _NO_EFFORT_LIMIT
-        for ji in plant.GetJointIndices():
-            j = plant.get_joint(ji)
-            if j.num_velocities() == 1:
-                self._damping[j.velocity_start()] = j.default_damping()
         self._neg_effort = -self._effort
+        # scratch: the force elements' (gravity's) and the joints' damping forces
         self._forces = MultibodyForces(plant)
         self._zero_nv = np.zeros(self.nv)
         self._q_act = np.array([plant.get_joint_actuator(i).joint().position_start()
@@ -884,22 +880,22 @@ class WholeBodyController(LeafSystem):
         P_flat, A_flat = vi[pr] * ny + vi[pc], ri[rows] * ny + vi[cols]
         # index and scale arrays, and the values of the reduced problem (q and DAQP's
         # bounds lud written by _assemble, OSQP's Px, Ax, l, u by _solve_osqp)
-        # DAQP's rows (positions in ri): without the bounds on the tangential forces, which
-        # the friction pyramids and the normal-force bound imply while mu <= 1 (a
-        # redundant row costs DAQP as much as any other)
+        # DAQP's rows: without the bounds on the tangential forces, which the friction
+        # pyramids and the normal-force bound imply while mu <= 1 (a redundant row costs
+        # DAQP as much as any other)
         tangential = self._r_fb.start + np.flatnonzero(np.arange(NF) % 3 != 2)
-        rd = np.flatnonzero(~np.isin(ri, tangential)) if self._mu <= 1.0 else np.arange(m)
+        rid = ri[~np.isin(ri, tangential)] if self._mu <= 1.0 else ri
         md = dict(k=_mode_index(mode), rho_adapted=False, vi=vi, ri=ri, d=d, Pm=Pm, Am=Am,
                   P_flat=P_flat, A_flat=A_flat, dPP=d[pr] * d[pc], dA=d[cols],
                   # the dense cost and rows (DAQP): every entry, row-major
                   H_flat=(vi[:, None] * ny + vi[None, :]).ravel(), dH=np.outer(d, d).ravel(),
-                  rd=rd, rid=ri[rd], Ad_flat=(ri[rd, None] * ny + vi[None, :]).ravel(),
-                  dAd=np.tile(d, len(rd)),
+                  rid=rid, Ad_flat=(rid[:, None] * ny + vi[None, :]).ravel(),
+                  dAd=np.tile(d, len(rid)),
                   # DAQP's row kinds: 5 an equality (the base dynamics, the stance feet), 0
                   # two-sided bounds
-                  sense=np.where(ri[rd] < self._r_st.stop, 5, 0).astype(np.intc),
+                  sense=np.where(rid < self._r_st.stop, 5, 0).astype(np.intc),
                   Px=np.zeros(len(P_flat)), Ax=np.zeros(len(A_flat)), q=np.zeros(n),
-                  lu=np.zeros((2, m)), lud=np.zeros((2, len(rd))))
+                  lu=np.zeros((2, m)), lud=np.zeros((2, len(rid))))
         md["l"], md["u"] = md["lu"]
         self._modes[mode] = md
         return md
@@ -974,8 +970,8 @@ class WholeBodyController(LeafSystem):
         OSQP problems hold (scaled variables, ``_mode``). Returns (solution [vdot, f] or
         None, iterations, the warm start after the solve: the solution and, as this
         mode's dual, DAQP's multipliers, which have OSQP's sign convention)."""
-        vi, rd, d = md["vi"], md["rd"], md["d"]
-        n, m = len(vi), len(rd)
+        vi, d = md["vi"], md["d"]
+        n, m = len(vi), len(md["rid"])
         H = np.multiply(self._kbuf["Q"].ravel()[md["H_flat"]], md["dH"]).reshape(n, n)
         Ad = np.multiply(self._A_full.ravel()[md["Ad_flat"]], md["dAd"]).reshape(m, n)
         l, u = md["lud"]
@@ -985,8 +981,7 @@ class WholeBodyController(LeafSystem):
                                             iter_limit=int(self._p.max_iter))
         iters = int(info["iterations"])
         lam = np.asarray(info["lam"])
-        # (a sum of squares is finite only if every entry is: one check for both)
-        if flag < 1 or not math.isfinite(x.dot(x) + lam.dot(lam)):
+        if flag < 1 or not (np.isfinite(x).all() and np.isfinite(lam).all()):
             return None, iters, warm
         out = warm.copy()
         k = md["k"]
