@@ -222,14 +222,18 @@ def hardware_controller(s, times, states, warmup: float = 0.2):
     the LCM interface, the controller subdiagram, the status encoder) on an in-process
     ``memq://`` bus, fed the recorded states as robot_state_t messages at the robot's rate
     (``lcm.state_period``: each state recorded at a WBC period is sent again at every state
-    period until the next one, so the process handles as many messages and takes as many
-    steps as against a robot), stepped by that period as the controller process steps:
-    everything the process computes but its real-time pacing. The CPU time of encoding
-    and sending those states (the robot's side of the link) is not counted."""
+    period until the next one, so the process handles as many messages as against a
+    robot), stepped to the controller loop's stops
+    (:func:`~drake_dcm.apps.controller_process.next_stop`), each state sent before the
+    first stop at or after its time: everything the process computes but its real-time
+    pacing. The CPU time of encoding and sending those states (the robot's side of the
+    link) is not counted."""
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.analysis import Simulator
     from drake_dcm.lcm_io.joint_map import state_bytes
+    from drake_dcm.apps.controller_process import next_stop
     from drake_dcm.stations.hardware_station import build_hardware
+    from drake_dcm.stations.lcm_interface import command_publish_offset
     from drake_dcm.systems import dcm_mpc_controller, whole_body_controller
     lcm = DrakeLcm("memq://")
     mpc_mod, wbc_mod = dcm_mpc_controller.__name__, whole_body_controller.__name__
@@ -253,19 +257,27 @@ def hardware_controller(s, times, states, warmup: float = 0.2):
     t0 = times[0]
     n = len(times)
     per_state = max(int(round((times[1] - times[0]) / step)), 1) if n > 1 else 1
-    for k in range(n - 1):
-        for i in range(per_state):
-            t = times[k] - t0 + i * step
+    # the robot's states at its rate: each recorded one again until the next one
+    stream = [(times[k] - t0 + i * step, k) for k in range(n - 1) for i in range(per_state)]
+    t_end = times[-1] - t0
+    period, offset = parts["decoder"].period, command_publish_offset(parts["decoder"].period)
+    j = 0
+    while root.get_time() < t_end - 1e-9:
+        now = root.get_time()
+        # the states the robot has sent by now, then the controller loop's next stop
+        while j < len(stream) and stream[j][0] <= now + 1e-9:
+            t, k = stream[j]
+            j += 1
             if start is None and t >= warmup - 1e-9:
                 timer.reset()
-                start = (t, time.process_time(), time.perf_counter())
+                start = (now, time.process_time(), time.perf_counter())
             seq += 1
             c1 = time.thread_time()
             lcm.Publish(channel, state_bytes(jm, states[k], int(round(t * 1e6)), seq))
             if start is not None:
                 replay += time.thread_time() - c1
                 sent += 1
-            sim.AdvanceTo(t + step)
+        sim.AdvanceTo(min(t_end, next_stop(now, period, offset)))
     t_s, c0, w0 = start
     cpu, wall = time.process_time() - c0 - replay, time.perf_counter() - w0
     sim_s = root.get_time() - t_s

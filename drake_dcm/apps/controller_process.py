@@ -3,6 +3,7 @@ real-time accounting, counters). Its timeouts, leads and channels are the scenar
 ``lcm`` section."""
 from __future__ import annotations
 
+import math
 import sys
 import time
 
@@ -16,6 +17,19 @@ from drake_dcm.lcm_io.wire import COMMAND, STATE, WireError
 from drake_dcm.systems.dcm_mpc_controller import STATUS_INDEX
 
 MPC_OVERRUNS = STATUS_INDEX["overruns"]
+
+
+def next_stop(now: float, period: float, offset: float, lead: float = PACE_STEP) -> float:
+    """The next stop after ``now`` of a controller loop paced to the robot: ``lead``
+    before a state update (k ``period``), or a command's publication (k ``period`` +
+    ``offset``). A Simulator step reads the bus when it starts and a periodic update at
+    k ``period`` reads what the step before it read, so the stop ``lead`` before it
+    bounds the age of the state the update uses, as stepping by ``lead`` throughout
+    would; the events in between (the MPC's ticks, the status) need no stop of their
+    own: they read only the states of earlier updates."""
+    k = math.floor(now / period + 1e-9)
+    return min(c for c in (k * period + offset, (k + 1) * period - lead,
+                           (k + 1) * period + offset) if c > now + 1e-9)
 
 
 class ControllerProcess:
@@ -220,15 +234,21 @@ class ControllerProcess:
 
     def advance_to(self, t, interrupt=None):
         """Run the controller's clock to ``t`` (the diagram's LcmInterfaceSystem handles
-        the bus at every step)."""
-        step = PACE_STEP if self.pace_to_robot else CHUNK
+        the bus at every step). Paced to the robot, the loop stops only where the bus must
+        be read or the robot waited for (:func:`next_stop`), pacing before each stop;
+        otherwise in CHUNK steps."""
+        period, offset = self.decoder.period, self.first_command_time()
         next_poll = self.root.get_time()
         while self.root.get_time() < t - 1e-9:
             if interrupt is not None and interrupt.hit:
                 return False
+            now = self.root.get_time()
             if self.pace_to_robot:
                 self._pace()
-            self.sim.AdvanceTo(min(t, self.root.get_time() + step))
+                stop = next_stop(now, period, offset)
+            else:
+                stop = now + CHUNK
+            self.sim.AdvanceTo(min(t, stop))
             self._account()
             if self.root.get_time() >= next_poll - 1e-9:
                 self._poll()

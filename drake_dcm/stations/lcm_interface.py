@@ -50,17 +50,16 @@ from drake_dcm.systems.lcm.robot_state_encoder import RobotStateEncoder
 # Phases (fractions of the period) of periodic events. The command encoder runs just
 # after the controller's discrete update of the same instant (at one instant unrestricted
 # updates precede discrete ones, so at phase 0 a command would carry the torques of one
-# period earlier), and its publisher half a period later (a publish event at the
-# encoder's own instant runs before that update and would send the previous command, a
-# period late; at half the 2 ms command period it falls on the controller loop's 1 ms
-# step, which costs no simulator step of its own; a longer period publishes one such step
-# after its update, not half a period: the wait would be latency). The faulty state
+# period earlier), and its publisher later (a publish event at the encoder's own instant
+# runs before that update and would send the previous command, a period late): half a
+# period after the update, at most 1 ms, a stop of the controller loop anyway
+# (controller_process.next_stop); a longer wait would be latency. The faulty state
 # publisher runs just after the state encoder's update, so a state goes out in the
 # simulator step that computed it, as LcmPublisherSystem's publish event at the period's
 # end does.
 COMMAND_PHASE = 0.05
 COMMAND_PUBLISH_PHASE = 0.5
-COMMAND_PUBLISH_MAX_DELAY = 0.001       # s, the controller loop's step
+COMMAND_PUBLISH_MAX_DELAY = 0.001       # s, the controller loop's PACE_STEP
 STATE_PUBLISH_PHASE = 0.05
 
 
