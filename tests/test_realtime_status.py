@@ -8,8 +8,7 @@ import pytest
 from pydrake.lcm import DrakeLcm
 from pydrake.systems.analysis import Simulator
 
-from drake_dcm.apps.controller_process import ControllerProcess, next_stop
-from drake_dcm.apps.process_common import PACE_STEP
+from drake_dcm.apps.controller_process import UPDATE_LEAD, ControllerProcess, next_stop
 from drake_dcm.config.load import load_scenario
 from drake_dcm.lcm_io.joint_map import JointMap, state_bytes
 from drake_dcm.lcmtypes import controller_status_t
@@ -105,9 +104,9 @@ def test_a_slow_wbc_sends_its_first_command_while_the_robot_holds():
 @pytest.mark.parametrize("period, offset", [(0.008, 0.001), (0.002, 0.001), (0.001, 0.0005)])
 def test_the_paced_loop_stops_before_each_state_update_and_at_each_command(period, offset):
     """The paced controller loop's stops: its last stop before a state update at k period
-    is within PACE_STEP of it (the step from there reads the bus, so the update's state is
-    no older than with PACE_STEP steps throughout), each command's publication (k period +
-    offset) is a stop, and there are no others."""
+    is UPDATE_LEAD before it (the step from there reads the bus: the update uses the newest
+    state that has arrived by then), each command's publication (k period + offset) is a
+    stop, and there are no others."""
     stops, t = [], 0.0
     while t < 0.1:
         t = next_stop(t, period, offset)
@@ -116,10 +115,10 @@ def test_the_paced_loop_stops_before_each_state_update_and_at_each_command(perio
     assert np.all(np.diff(stops) > 1e-9)
     for k in range(1, int(round(0.09 / period))):
         update = k * period
-        assert 0.0 < update - stops[stops < update - 1e-12].max() <= PACE_STEP + 1e-12
+        assert update - stops[stops < update - 1e-12].max() == pytest.approx(UPDATE_LEAD)
         assert np.isclose(stops, update + offset).any()
     publication = np.isclose(((stops - offset) / period + 0.5) % 1.0, 0.5)
-    before_update = np.isclose(((stops + PACE_STEP) / period + 0.5) % 1.0, 0.5)
+    before_update = np.isclose(((stops + UPDATE_LEAD) / period + 0.5) % 1.0, 0.5)
     assert np.all(publication | before_update)
     # (the 1 ms steps it replaces: 8 per 8 ms period)
     assert len(stops) <= 2 * 0.1 / period + 2

@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from drake_dcm.apps.process_common import CHUNK, PACE_STEP, _cpu_per_sim_s, _ms
+from drake_dcm.apps.process_common import CHUNK, _cpu_per_sim_s, _ms
 from drake_dcm.errors import UserError
 from drake_dcm.lcm_io.bus import pump
 from drake_dcm.lcm_io.validation import MODE_NORMAL, Rejected, parse
@@ -19,14 +19,19 @@ from drake_dcm.systems.dcm_mpc_controller import STATUS_INDEX
 MPC_OVERRUNS = STATUS_INDEX["overruns"]
 
 
-def next_stop(now: float, period: float, offset: float, lead: float = PACE_STEP) -> float:
+# s, how long before a state update the paced loop's last stop is: the Simulator step
+# from there reads the bus, so the update uses the newest state that has arrived by then
+# (and the robot's state of that instant only if it came early)
+UPDATE_LEAD = 1e-5
+
+
+def next_stop(now: float, period: float, offset: float, lead: float = UPDATE_LEAD) -> float:
     """The next stop after ``now`` of a controller loop paced to the robot: ``lead``
     before a state update (k ``period``), or a command's publication (k ``period`` +
-    ``offset``). A Simulator step reads the bus when it starts and a periodic update at
-    k ``period`` reads what the step before it read, so the stop ``lead`` before it
-    bounds the age of the state the update uses, as stepping by ``lead`` throughout
-    would; the events in between (the MPC's ticks, the status) need no stop of their
-    own: they read only the states of earlier updates."""
+    ``offset``). A Simulator step reads the bus when it starts, and a periodic update
+    reads what the steps before it read; the loop paces to the robot's clock before each
+    stop. The events in between (the MPC's ticks, the status) need no stop of their own:
+    they read only what earlier updates decoded."""
     k = math.floor(now / period + 1e-9)
     return min(c for c in (k * period + offset, (k + 1) * period - lead,
                            (k + 1) * period + offset) if c > now + 1e-9)

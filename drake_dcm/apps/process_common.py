@@ -13,8 +13,7 @@ from drake_dcm.evaluation.stats import summary_stats
 # Loop granularities, not tunables: how often the loops look at the bus, the watchdog,
 # Ctrl-C and the robot's pose.
 CHUNK = 0.01                # s sim, between re-arm / trip / Ctrl-C checks
-PACE_STEP = 0.001           # s sim, robot-sim's AdvanceTo step paced to the controller;
-                            # the controller's last stop before a state update
+PACE_STEP = 0.001           # s sim, robot-sim's AdvanceTo step paced to the controller
 FALL_CHECK_PERIOD = 0.005   # s sim, robot-sim's fall test (its pose queries cost CPU)
 COUNTER_LOG_PERIOD = 0.01   # s sim, robot-sim's driver loggers without --log (only summed)
 

@@ -59,7 +59,7 @@ from drake_dcm.systems.lcm.robot_state_encoder import RobotStateEncoder
 # end does.
 COMMAND_PHASE = 0.05
 COMMAND_PUBLISH_PHASE = 0.5
-COMMAND_PUBLISH_MAX_DELAY = 0.001       # s, the controller loop's PACE_STEP
+COMMAND_PUBLISH_MAX_DELAY = 0.001       # s
 STATE_PUBLISH_PHASE = 0.05
 
 
