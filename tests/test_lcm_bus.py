@@ -59,6 +59,29 @@ def plant():
     return humanoid_plant()
 
 
+def test_a_subscription_holds_the_first_message_since_it_was_handled(bus):
+    """What the controller loop's waits rely on (they handle the bus as states arrive): on
+    udpm:// a DrakeLcm subscription keeps the first of the messages that arrived since it
+    was last handled and drops the later ones."""
+    channel = f"BUS_HOLD_{os.getpid()}"
+    got = []
+    bus.Subscribe(channel, got.append)
+    sender = DrakeLcm(URL)
+    for k in range(5):
+        sender.Publish(channel, bytes([k]) * 1000)
+        time.sleep(0.001)
+    time.sleep(0.05)
+    while pump(bus, 0):
+        pass
+    # one message, not the newest (the first that arrived: 0 unless UDP lost it)
+    assert len(got) == 1 and got[0][0] < 4
+    sender.Publish(channel, bytes([5]) * 1000)
+    t0 = time.monotonic()
+    while len(got) < 2 and time.monotonic() - t0 < 2.0:
+        pump(bus, 10)
+    assert len(got) == 2 and got[1][0] == 5
+
+
 def test_open_lcm_round_trip_fragmented_too(bus):
     """Payloads up to 200 kB (LC03 fragments above one datagram) arrive whole. (DrakeLcm
     queues one message per subscription between two handles: each is handled before

@@ -145,6 +145,28 @@ def test_watchdog_trips_commands_damping_until_rearm(plant, jmap):
     assert rig.out("watchdog_tripped")[0] == 1
 
 
+@pytest.mark.parametrize("ahead, gap, trips", [(0.025, 0.03, False), (0.0, 0.03, True),
+                                              (3600.0, 0.03, False), (3600.0, 0.045, True)])
+def test_watchdog_counts_a_state_from_its_own_time_at_most_a_timeout_past_receipt(
+        plant, jmap, ahead, gap, trips):
+    """A 20 ms timeout and states ``gap`` apart on the decoder's clock: a stream whose
+    states are 25 ms ahead of that clock (a controller catching up behind the robot) is
+    fresh at 30 ms gaps; the same stream with its states' times equal to their receipt
+    trips. A clock an hour ahead extends a state's freshness by one timeout only: fresh
+    at 30 ms gaps, tripped at 45. Once the stream stops, each trips within two timeouts."""
+    rig = StateRig(plant, timeout=0.02)
+    x = make_x(plant)
+    t0 = rig.t
+    rig.send(state_message(jmap, x, 0, 1), dt=0.01)     # the clocks' origin
+    for k in range(1, 8):
+        utime = int(round((rig.t - t0 + ahead) * 1e6))
+        rig.send(state_message(jmap, x, utime, k + 1), dt=gap if k < 7 else 0.001)
+    assert rig.out("watchdog_tripped")[0] == float(trips)
+    t_last = rig.t - 0.001
+    rig.sim.AdvanceTo(t_last + 0.04 + 0.003)       # (+ the decoder's polling periods)
+    assert rig.out("watchdog_tripped")[0] == 1
+
+
 def test_watchdog_rearm_port_rising_edge(plant):
     dec = RobotStateDecoder(plant, timeout=0.01)
     sim = Simulator(dec)

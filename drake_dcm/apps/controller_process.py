@@ -67,7 +67,11 @@ class ControllerProcess:
         self.decoder = self.parts["decoder"]
         self.auto_rearm = auto_rearm
         self.sim = Simulator(self.diagram)
-        if realtime_rate:
+        self.realtime_rate = realtime_rate or 0.0
+        self.pace_to_robot = bool(realtime_rate) if pace_to_robot is None else pace_to_robot
+        if realtime_rate and not self.pace_to_robot:
+            # (paced to the robot, the loop keeps the real-time schedule itself, handling
+            # the bus while it waits: see _wait_wall)
             self.sim.set_target_realtime_rate(realtime_rate)
         self.root = self.sim.get_mutable_context()
         self.started = False
@@ -83,8 +87,6 @@ class ControllerProcess:
         self.lcm.Subscribe(c.rearm_channel, self._on_rearm)
         self.lcm.Subscribe(c.command_channel, self._on_command)
         self.command_latency_wall = []  # publish (wall) - receipt of the state answered
-        self.realtime_rate = realtime_rate or 0.0
-        self.pace_to_robot = bool(realtime_rate) if pace_to_robot is None else pace_to_robot
         self._utime0 = None
         self.robot_time = 0.0          # newest robot utime seen, from the first one [s]
         self.last_state_wall = None
@@ -226,6 +228,24 @@ class ControllerProcess:
             pump(self.lcm, 1)
         self.paced_wall += time.monotonic() - t0
 
+    def _wait_wall(self):
+        """Wait until the wall clock reaches the context's time on the real-time schedule
+        (from the start, at ``realtime_rate``), handling the bus as each message arrives: a
+        DrakeLcm subscription holds the first message since it was last handled and drops
+        the later ones, so a state read after a longer wait would be the oldest of them."""
+        if not self.realtime_rate or self.wall_start is None:
+            return
+        target = self.wall_start + (self.root.get_time() - self._t_start) / self.realtime_rate
+        while True:
+            rest = target - time.monotonic()
+            if rest <= 0.0:
+                return
+            if rest >= 1e-3:
+                pump(self.lcm, int(rest * 1e3))     # returns at the first message
+            else:
+                time.sleep(rest)
+                pump(self.lcm, 0)
+
     def _account(self):
         """The lag behind real time after a step, and the loop-overrun count."""
         if not self.realtime_rate or self.wall_start is None:
@@ -249,6 +269,7 @@ class ControllerProcess:
                 return False
             now = self.root.get_time()
             if self.pace_to_robot:
+                self._wait_wall()
                 self._pace()
                 stop = next_stop(now, period, offset)
             else:
@@ -312,7 +333,7 @@ class ControllerProcess:
               f"CPU {c['cpu_per_sim_s']:.2f} s per s); "
               f"states seen {c['states_seen']}, accepted {c['states_accepted']} (the rest "
               f"superseded by a newer one before use), dropped {c['dropped']} (never seen: "
-              f"lost, or left in the receive queue while the loop was busy), rejected "
+              f"lost, or dropped by the subscription while the loop was busy), rejected "
               f"{sum(rej.values())} {rej}; watchdog trips "
               f"{c['watchdog_trips']} at {c['trip_times']} s, re-arms {c['rearms']}, "
               f"tripped now {int(c['tripped_now'])}; commands sent {c['commands_sent']} "

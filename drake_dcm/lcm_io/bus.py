@@ -3,9 +3,12 @@
 The diagrams publish and subscribe on it directly and ``LcmInterfaceSystem`` pumps its
 subscriptions at every simulator step; the processes' own waits (the first state, the
 robot's hold, the pacing of one clock to the other) call :func:`pump`. liblcm's
-``udpm://`` provider receives in a thread of its own, reassembles fragmented (LC03)
-messages and queues what arrives while the loop is busy; ``DrakeLcm.HandleSubscriptions``
-hands over everything queued. ``drake-dcm bench --lcm`` (:mod:`drake_dcm.apps.bench_lcm`)
+``udpm://`` provider reassembles fragmented (LC03) messages. A DrakeLcm subscription
+holds one message between two handlings, the first to arrive: the later ones are
+dropped (on ``memq://`` every one is delivered). A loop that reads the newest state must
+therefore handle the bus as states arrive, not after a wait
+(:meth:`~drake_dcm.apps.controller_process.ControllerProcess.advance_to`).
+``drake-dcm bench --lcm`` (:mod:`drake_dcm.apps.bench_lcm`)
 measured this stack against python ``lcm`` and a hand-written socket transport, both
 bridged into an in-process bus: it is the fastest of the three and the only one without
 a copy of every message.
@@ -107,6 +110,7 @@ def open_lcm(url: str):
 
 
 def pump(lcm, timeout_ms: int = 0) -> int:
-    """Handle every message queued on ``lcm``, waiting up to ``timeout_ms`` for the first
-    one; the number handled."""
+    """Handle the messages held by ``lcm``'s subscriptions (one each, the first since the
+    last handling, on ``udpm://``), waiting up to ``timeout_ms`` for the first one; the
+    number handled."""
     return lcm.HandleSubscriptions(int(timeout_ms))

@@ -32,6 +32,10 @@ class _StateMemory:
     preloaded_seq: int | None = None
     trips: int = 0
     last_trip_time: float | None = None
+    # the first accepted state's utime and the context time it was accepted at: the
+    # robot's clock on the controller's
+    utime0: int | None = None
+    t0: float = 0.0
     __deepcopy__ = shared_deepcopy
 
 
@@ -58,6 +62,12 @@ class RobotStateDecoder(DecoderMixin, LeafSystem):
       ``watchdog_tripped`` (1) 1 once no valid state was accepted for longer than
                            ``timeout`` (counted from the start, the last valid state or
                            the last re-arm); latched until :meth:`rearm` or ``rearm``.
+                           A valid state counts from its receipt or, if later, from its
+                           own time on the robot's clock (its utime, counted from the
+                           first state's, which is taken as received when accepted), at
+                           most ``timeout`` past its receipt: a controller catching up
+                           behind the robot's clock covers several periods of its own
+                           time between two messages, on a stream that is fresh.
       ``measured_joint_torques`` (nu) actuator order.
       ``foot_wrenches``    (12) left [fx fy fz tx ty tz], then right.
       ``rejection_counts`` (6) rejected messages per kind, :data:`REJECT_KINDS` order.
@@ -153,9 +163,14 @@ class RobotStateDecoder(DecoderMixin, LeafSystem):
             x[jm.base_q + 4:jm.base_q + 7] = base[0:3]
             x[jm.base_v:jm.base_v + 3] = base[10:13]
             x[jm.base_v + 3:jm.base_v + 6] = base[7:10]
+        if mem.utime0 is None:
+            mem = evolve(mem, utime0=utime, t0=t)
+        # (a robot clock that jumps ahead extends the freshness by one timeout at most)
+        stamp = min(max(t, mem.t0 + (utime - mem.utime0) * 1e-6), t + self.timeout)
         return evolve(
             mem, x=x, tau=tau, wrenches=base[13:25].copy(), utime=utime, seq=seq,
-            has_state=True, last_valid_time=t, accepted=mem.accepted + 1)
+            has_state=True, last_valid_time=max(mem.last_valid_time, stamp),
+            accepted=mem.accepted + 1)
 
     @staticmethod
     def _rearmed(mem, t):
