@@ -131,6 +131,7 @@ def test_unreachable_humanoid_height(tmp_path, capsys, no_simulation):
     (["sweep", "paper_comparison", "--push-starts", "-1"], "push.start: must be >= 0"),
     (["sweep", "paper_comparison", "--set", "gait.ssp=0"], "gait.ssp: must be > 0"),
     (["bench", "--set", "mpc.period=-1"], "mpc.period: must be > 0"),
+    (["bench", "--paced"], "--paced: only with --controller"),
     (["controller", "paper_comparison", "--set", "lcm.state_period=5"], "lcm.state_period"),
 ])
 def test_more_bad_options(capsys, no_simulation, argv, message):

@@ -106,14 +106,25 @@ def test_controller_subdiagram_replay_over_a_standing_state():
 
 def test_process_diagram_replay_sends_states_at_the_robots_rate():
     """The controller process's diagram is fed a state every ``lcm.state_period`` (1 ms),
-    however far apart the recorded states are (one per WBC period, 8 ms), and stepped
-    as often: the framework's cost per step is part of the process's."""
+    however far apart the recorded states are (one per WBC period, 8 ms), and stepped to
+    the controller loop's stops: it handles as many messages as the process."""
     s = load_scenario("paper_fig2")
     s_run, x = _standing(s)
     times = np.arange(60) * s_run.humanoid.wbc_period
     r = bc.hardware_controller(s, times, np.tile(x, (60, 1)), warmup=0.1)
     assert r["states_per_sim_s"] == pytest.approx(1.0 / s_run.lcm.state_period, rel=0.02)
     assert r["systems_cpu_per_sim_s"]["robot_state_decoder"] > 0
+
+
+def test_paced_process_replay_keeps_to_real_time():
+    """``paced``: the replay sleeps until each stop's time, so it takes at least the
+    simulated time in wall time (and its figures include what the sleeps cost)."""
+    s = load_scenario("paper_fig2")
+    s_run, x = _standing(s)
+    times = np.arange(60) * s_run.humanoid.wbc_period
+    r = bc.hardware_controller(s, times, np.tile(x, (60, 1)), warmup=0.1, paced=True)
+    assert r["wall_s"] >= 0.98 * r["simulated_s"] > 0.3
+    assert r["cpu_per_sim_s"] > 0 and r["samples"]["wbc_update_cpu"] > 0
 
 
 @pytest.fixture(scope="module")

@@ -70,6 +70,9 @@ def add_parser(sub):
                    help="the controller subdiagram and the controller process's diagram "
                         "over a recorded humanoid run, and the MPC over a recorded LIPM run: "
                         "CPU per simulated second, per system")
+    p.add_argument("--paced", action="store_true",
+                   help="--controller: the process diagram once more, paced to real time "
+                        "(sleeping until each of its stops, as against a robot)")
     p.add_argument("--states", help="--controller: the humanoid states to replay (a "
                                     "`simulate --model humanoid --log` file; default: "
                                     "recorded first)")
@@ -229,6 +232,8 @@ def humanoid_timing(s) -> dict:
 def cmd_bench(args):
     from drake_dcm.apps.common import check_output_path, scenario_with_overrides
     check_output_path(args.json, "--json")
+    if args.paced and not args.controller:
+        raise UserError("--paced: only with --controller")
     if args.lcm:
         from drake_dcm.apps import bench_lcm
         from drake_dcm.lcm_io.bus import open_lcm
@@ -248,7 +253,8 @@ def cmd_bench(args):
             from pathlib import Path
             if not Path(args.states).is_file():
                 raise UserError(f"--states: no such file {args.states!r}")
-        res = bench_controller.run(scenario_with_overrides(args), args.states)
+        res = bench_controller.run(scenario_with_overrides(args), args.states,
+                                  paced=args.paced)
         if args.json:
             with open(args.json, "w") as fh:
                 json.dump(res, fh, indent=2)

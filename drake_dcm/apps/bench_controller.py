@@ -217,7 +217,7 @@ def humanoid_controller(s, times, states, warmup: float = 0.2):
         wbc_solve_cpu=wbc_solve, mpc_solve_wall=mpc_solve), scenario=s.name)
 
 
-def hardware_controller(s, times, states, warmup: float = 0.2):
+def hardware_controller(s, times, states, warmup: float = 0.2, paced: bool = False):
     """The controller process's diagram (:func:`~drake_dcm.stations.hardware_station.build_hardware`:
     the LCM interface, the controller subdiagram, the status encoder) on an in-process
     ``memq://`` bus, fed the recorded states as robot_state_t messages at the robot's rate
@@ -227,7 +227,10 @@ def hardware_controller(s, times, states, warmup: float = 0.2):
     (:func:`~drake_dcm.apps.controller_process.next_stop`), each state sent before the
     first stop at or after its time: everything the process computes but its real-time
     pacing. The CPU time of encoding and sending those states (the robot's side of the
-    link) is not counted."""
+    link) is not counted. ``paced``: before each stop, sleep until the wall clock reaches
+    it on the real-time schedule, as the process waits for the robot: what the sleeps cost
+    the work after them is then in the figures (on some machines about as much as the
+    work itself)."""
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.analysis import Simulator
     from drake_dcm.lcm_io.joint_map import state_bytes
@@ -262,8 +265,13 @@ def hardware_controller(s, times, states, warmup: float = 0.2):
     t_end = times[-1] - t0
     period, offset = parts["decoder"].period, command_publish_offset(parts["decoder"].period)
     j = 0
+    wall0 = time.perf_counter()
     while root.get_time() < t_end - 1e-9:
         now = root.get_time()
+        if paced:
+            rest = wall0 + now - time.perf_counter()
+            if rest > 0.0:
+                time.sleep(rest)
         # the states the robot has sent by now, then the controller loop's next stop
         while j < len(stream) and stream[j][0] <= now + 1e-9:
             t, k = stream[j]
@@ -350,8 +358,9 @@ def print_figures(title, r, out=sys.stdout):
     out.flush()
 
 
-def run(s, states_file=None, humanoid=True, lipm=True, out=sys.stdout):
-    """Both benchmarks of scenario ``s``; the figures by name."""
+def run(s, states_file=None, humanoid=True, lipm=True, out=sys.stdout, paced=False):
+    """Both benchmarks of scenario ``s``; the figures by name. ``paced``: the process
+    diagram once more, paced to real time (:func:`hardware_controller`)."""
     res = {}
     if humanoid:
         if states_file:
@@ -365,6 +374,11 @@ def run(s, states_file=None, humanoid=True, lipm=True, out=sys.stdout):
         res["process"] = hardware_controller(copy.deepcopy(s), times, states)
         print_figures(f"controller process diagram ({s.name}, LCM interface on memq://, no "
                       "real-time pacing)", res["process"], out)
+        if paced:
+            res["process_paced"] = hardware_controller(copy.deepcopy(s), times, states,
+                                                       paced=True)
+            print_figures(f"controller process diagram ({s.name}, paced to real time: it "
+                          "sleeps until each stop's time)", res["process_paced"], out)
     if lipm:
         res["lipm"] = lipm_controller(copy.deepcopy(s))
         print_figures(f"DcmMpcController ({s.name}, reduced model)", res["lipm"], out)
