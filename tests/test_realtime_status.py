@@ -8,7 +8,8 @@ import pytest
 from pydrake.lcm import DrakeLcm
 from pydrake.systems.analysis import Simulator
 
-from drake_dcm.apps.controller_process import UPDATE_LEAD, ControllerProcess, next_stop
+from drake_dcm.apps.controller_process import ControllerProcess, next_stop
+from drake_dcm.apps.process_common import UPDATE_LEAD
 from drake_dcm.config.load import load_scenario
 from drake_dcm.lcm_io.joint_map import JointMap, state_bytes
 from drake_dcm.lcmtypes import controller_status_t

@@ -234,9 +234,8 @@ def hardware_controller(s, times, states, warmup: float = 0.2, paced: bool = Fal
     from pydrake.lcm import DrakeLcm
     from pydrake.systems.analysis import Simulator
     from drake_dcm.lcm_io.joint_map import state_bytes
-    from drake_dcm.apps.controller_process import next_stop
+    from drake_dcm.apps.controller_process import loop_timing, next_stop
     from drake_dcm.stations.hardware_station import build_hardware
-    from drake_dcm.stations.lcm_interface import command_publish_offset
     from drake_dcm.systems import dcm_mpc_controller, whole_body_controller
     lcm = DrakeLcm("memq://")
     mpc_mod, wbc_mod = dcm_mpc_controller.__name__, whole_body_controller.__name__
@@ -263,7 +262,7 @@ def hardware_controller(s, times, states, warmup: float = 0.2, paced: bool = Fal
     # the robot's states at its rate: each recorded one again until the next one
     stream = [(times[k] - t0 + i * step, k) for k in range(n - 1) for i in range(per_state)]
     t_end = times[-1] - t0
-    period, offset = parts["decoder"].period, command_publish_offset(parts["decoder"].period)
+    period, offset = loop_timing(parts)
     j = 0
     wall0 = time.perf_counter()
     while root.get_time() < t_end - 1e-9:

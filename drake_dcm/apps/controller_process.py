@@ -9,7 +9,7 @@ import time
 
 import numpy as np
 
-from drake_dcm.apps.process_common import CHUNK, _cpu_per_sim_s, _ms
+from drake_dcm.apps.process_common import CHUNK, UPDATE_LEAD, _cpu_per_sim_s, _ms
 from drake_dcm.errors import UserError
 from drake_dcm.lcm_io.bus import pump
 from drake_dcm.lcm_io.validation import MODE_NORMAL, Rejected, parse
@@ -17,12 +17,6 @@ from drake_dcm.lcm_io.wire import COMMAND, STATE, WireError
 from drake_dcm.systems.dcm_mpc_controller import STATUS_INDEX
 
 MPC_OVERRUNS = STATUS_INDEX["overruns"]
-
-
-# s, how long before a state update the paced loop's last stop is: the Simulator step
-# from there reads the bus, so the update uses the newest state that has arrived by then
-# (and the robot's state of that instant only if it came early)
-UPDATE_LEAD = 1e-5
 
 
 def next_stop(now: float, period: float, offset: float, lead: float = UPDATE_LEAD) -> float:
@@ -35,6 +29,14 @@ def next_stop(now: float, period: float, offset: float, lead: float = UPDATE_LEA
     k = math.floor(now / period + 1e-9)
     return min(c for c in (k * period + offset, (k + 1) * period - lead,
                            (k + 1) * period + offset) if c > now + 1e-9)
+
+
+def loop_timing(parts) -> tuple[float, float]:
+    """(period, offset) of :func:`next_stop` for a
+    :func:`~drake_dcm.stations.hardware_station.build_hardware` diagram's ``parts``: the
+    state decoding's period and the command's publication after each decoding."""
+    from drake_dcm.stations.lcm_interface import command_publish_offset
+    return parts["decoder"].period, command_publish_offset(parts["encoder"].period)
 
 
 class ControllerProcess:
@@ -173,8 +175,7 @@ class ControllerProcess:
     # -- running ----------------------------------------------------------------
     def first_command_time(self) -> float:
         """Controller time at which the first command has been published."""
-        from drake_dcm.stations.lcm_interface import command_publish_offset
-        return command_publish_offset(self.parts["encoder"].period)
+        return loop_timing(self.parts)[1]
 
     def tripped(self) -> bool:
         return self.decoder.is_tripped(self.root)
@@ -262,7 +263,7 @@ class ControllerProcess:
         the bus at every step). Paced to the robot, the loop stops only where the bus must
         be read or the robot waited for (:func:`next_stop`), pacing before each stop;
         otherwise in CHUNK steps."""
-        period, offset = self.decoder.period, self.first_command_time()
+        period, offset = loop_timing(self.parts)
         next_poll = self.root.get_time()
         while self.root.get_time() < t - 1e-9:
             if interrupt is not None and interrupt.hit:

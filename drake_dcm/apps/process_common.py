@@ -14,6 +14,9 @@ from drake_dcm.evaluation.stats import summary_stats
 # Ctrl-C and the robot's pose.
 CHUNK = 0.01                # s sim, between re-arm / trip / Ctrl-C checks
 PACE_STEP = 0.001           # s sim, robot-sim's AdvanceTo step paced to the controller
+UPDATE_LEAD = 1e-5          # s sim, the controller loop's last stop before a state decoding:
+                            # the Simulator step from there reads the bus, so the decoding
+                            # uses the newest state that has arrived by then
 FALL_CHECK_PERIOD = 0.005   # s sim, robot-sim's fall test (its pose queries cost CPU)
 COUNTER_LOG_PERIOD = 0.01   # s sim, robot-sim's driver loggers without --log (only summed)
 
