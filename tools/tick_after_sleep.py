@@ -5,8 +5,9 @@
                                      [--rounds 2]
 
 A controller in real time sleeps between its ticks (it waits for the robot's states and
-the wall clock); ``drake-dcm bench`` runs them back to back. This replays 300 ticks of a
-closed-loop LIPM run (``bench.record_states``) through a fresh ``MpcTick``, sleeping the
+the wall clock); ``drake-dcm bench`` runs them back to back. This replays the 300 ticks
+``bench`` replays (``bench.push_window`` of a closed-loop LIPM run) through a fresh
+``MpcTick``, sleeping the
 given time before each, and prints the tick's median and p90 thread CPU time per sleep,
 the sleeps taking turns in each round. Nothing else needs to run: what a sleep costs the
 next tick on this machine (caches and predictors the core's other work or the host
@@ -52,9 +53,7 @@ def main(argv=None) -> int:
     from drake_dcm.apps import bench
     from drake_dcm.config.load import load_scenario
     s = load_scenario(a.scenario)
-    times, states = bench.record_states(s)
-    start = int(max(0, min(len(times) - 300, round((s.push.start - 0.5) / s.mpc.period))))
-    times, states = times[start:start + 300], states[start:start + 300]
+    times, states = bench.push_window(s, *bench.record_states(s), 300)
     for r in range(a.rounds):
         for sleep in sleeps:
             med, p90 = run(s, times, states, sleep)

@@ -100,6 +100,15 @@ def record_states(s):
     return record_lipm_states(s)
 
 
+def push_window(s, times, states, n: int):
+    """``n`` of the recorded ticks (``times``, ``states``): from a little before the push,
+    so that it is inside the window; from the start in a run without a push."""
+    start = int(max(0, min(len(times) - n, round((s.push.start - 0.5) / s.mpc.period))))
+    if s.push.duration == 0.0 or not any(s.push.force):
+        start = 0
+    return times[start:start + n], states[start:start + n]
+
+
 def horizon_time(s) -> float:
     from drake_dcm.model.gait import FootstepPlan
     plan = FootstepPlan.from_scenario(s)
@@ -277,13 +286,7 @@ def cmd_bench(args):
     for m in steps:         # a configuration the scenario refuses is refused before the recording
         for N in horizons:
             configure(s, N, m)
-    times, states = record_states(s)
-    # Start the replay a little before the push so that it is inside the window.
-    start = int(max(0, min(len(times) - args.ticks, round((s.push.start - 0.5) / s.mpc.period))))
-    if s.push.duration == 0.0 or not any(s.push.force):
-        start = 0
-    sel = slice(start, start + args.ticks)
-    times, states = times[sel], states[sel]
+    times, states = push_window(s, *record_states(s), args.ticks)
     print(f"bench {s.name}: {len(times)} recorded ticks t = {times[0]:.2f}..{times[-1]:.2f} s "
           f"(push {s.push.force} N at {s.push.start} s)")
     hdr = (f"{'m':>2} {'N':>4} {'horizon':>7} | {'fast us: median':>15} {'p95':>7} {'p99':>7} "
