@@ -643,6 +643,6 @@ def test_cost_is_the_weighted_least_squares_of_the_tasks(standing, sched, backen
         Pr = Pr.toarray()
         Qr = np.triu(Qr)
     else:
-        Pr = (wbc._kbuf["Q"].ravel()[md["H_flat"]] * md["dH"]).reshape(len(vi), len(vi))
+        Pr = md["H"]
     assert np.abs(Pr - Qr).max() < 1e-12 * np.abs(Qr).max()
     assert np.abs(md["q"] - d * lin[vi]).max() < 1e-12 * max(np.abs(lin).max(), 1.0)

@@ -108,6 +108,12 @@ State (all in the Context, so that a cloned Context branches the run exactly)
     than most warm-started solves take, so a rho carried over would keep a value
     adapted once at a poor start. DAQP does not use them.
 
+Per tick Drake computes the plant's quantities at the state (mass matrix, bias forces,
+the feet's, pelvis' and torso's Jacobians and bias accelerations) and the compiled kernels
+of :mod:`~drake_dcm.systems.wbc_qp_kernel` write the QP's values from them in place; the
+constructor solves once at the model's default state, so that the kernels are compiled (or
+loaded from their cache) before the first tick.
+
 The OSQP workspaces (one per contact mode: sparsity pattern, KKT factorisation), the
 internal plant context and the QP's matrices are caches and scratch space: a solve
 writes the workspace's data, rho and iterates from its inputs and the warm start, so
@@ -132,6 +138,7 @@ from pydrake.systems.framework import LeafSystem
 
 from drake_dcm.config.wbc import WbcParams
 from drake_dcm.robots import load_robot
+from drake_dcm.systems import wbc_qp_kernel
 
 N_CORNERS = 4
 N_FEET = 2
@@ -146,9 +153,7 @@ STATUS_SIZE = 5
 # never to bind, finite so that the QP rows stay well scaled
 _NO_EFFORT_LIMIT = 1e4
 # "no bound": OSQP and DAQP take +-1e30 as infinite
-_INF = 1e30
-# a row without bounds: (l, u) = (-inf, inf)
-_NO_BOUNDS = np.array([[-_INF], [_INF]])
+_INF = wbc_qp_kernel.INF
 
 
 @dataclasses.dataclass
@@ -189,33 +194,6 @@ def _patch_corners(patch) -> np.ndarray:
     :meth:`Robot.contact_points`."""
     xl, yl, xh, yh = (float(v) for v in patch)
     return np.array([[xh, xh, xl, xl], [yh, yl, yh, yl], [0.0, 0.0, 0.0, 0.0]])
-
-
-def _rot_error(R_des: np.ndarray, R: np.ndarray) -> np.ndarray:
-    """World-frame rotation vector taking R to R_des (log map of R_des R^T)."""
-    E = R_des @ R.T
-    # scalar arithmetic on the nine entries (the same operations as on arrays, in a
-    # third of the time)
-    (e00, e01, e02), (e10, e11, e12), (e20, e21, e22) = E.tolist()
-    w0, w1, w2 = e21 - e12, e02 - e20, e10 - e01
-    cos = 0.5 * (e00 + e11 + e22 - 1.0)
-    sin = 0.5 * math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
-    if sin < 1e-6 and cos > 0.0:    # small angle: the first-order log map (sin ~ angle)
-        return np.array([0.5 * w0, 0.5 * w1, 0.5 * w2])
-    if cos < -0.99:   # near pi: the axis from the symmetric part (rare)
-        aa = RotationMatrix(E).ToAngleAxis()
-        return aa.axis() * aa.angle()
-    s = 0.5 * math.atan2(sin, cos) / sin
-    return np.array([s * w0, s * w1, s * w2])
-
-
-def _index(ix) -> slice | np.ndarray:
-    """``ix`` as a slice if it is a run of consecutive indices (a view, not a copy, and
-    cheaper to index with), else as it is."""
-    ix = np.asarray(ix, dtype=int)
-    if len(ix) and np.array_equal(ix, np.arange(ix[0], ix[0] + len(ix))):
-        return slice(int(ix[0]), int(ix[0]) + len(ix))
-    return ix
 
 
 class WholeBodyController(LeafSystem):
@@ -330,6 +308,11 @@ class WholeBodyController(LeafSystem):
         self._build_program()
         self._setup_tasks()
         self._setup_osqp()
+        # one solve at the model's default state: the kernels are compiled (or loaded from
+        # their cache) now rather than at the first tick; its result is dropped
+        self.solve(plant.GetPositionsAndVelocities(self._ctx),
+                   plant.CalcCenterOfMassPositionInWorld(self._ctx), self._zero3,
+                   self._zero3, self._zero3, np.ones(N_FEET), np.zeros(12))
 
         nx = self.nq + self.nv
         self._state_port = self.DeclareVectorInputPort("plant_state", nx)
@@ -486,15 +469,13 @@ class WholeBodyController(LeafSystem):
         warm = self.initial_warm_start() if warm is None else warm
         x_plant = np.asarray(x_plant, dtype=float)
         q, v = x_plant[:self.nq], x_plant[self.nq:]
-        com_des = np.asarray(com_des, float)
-        com_vel_des = np.asarray(com_vel_des, float)
-        com_acc_des = np.asarray(com_acc_des, float)
-        hdot_des = np.asarray(hdot_des, float)
-        h_des = np.zeros(3) if h_des is None else np.asarray(h_des, float)
+        kb = self._kbuf
+        tb = kb["tasks"]    # rows 3-7: the desired CoM, velocity, acceleration, Hdot, H
+        tb[3], tb[4], tb[5], tb[6] = com_des, com_vel_des, com_acc_des, hdot_des
+        tb[7] = 0.0 if h_des is None else h_des
         contact_schedule = np.asarray(contact_schedule, float)
-        swing_target = np.asarray(swing_target, dtype=float)
-        if not np.isfinite(np.concatenate([x_plant, com_des, com_vel_des, com_acc_des,
-                                           hdot_des, h_des, contact_schedule,
+        swing_target = np.ascontiguousarray(swing_target, dtype=float)
+        if not np.isfinite(np.concatenate([x_plant, tb[3:].ravel(), contact_schedule,
                                            swing_target])).all():
             return self._fallback(q, v, t0, c0, warm)
         p = self._plant
@@ -515,10 +496,8 @@ class WholeBodyController(LeafSystem):
 
         cs0, cs1 = contact_schedule.tolist()
         stance = (cs0 > 0.5, cs1 > 0.5)
-        # what the plant computes at this state, for _assemble
-        kb = self._kbuf
-        Jf, bias, e_rot = kb["Jf"], kb["bias"], kb["e_rot"]
-        R_head = self._R_head
+        # what the plant computes at this state, for the kernel
+        Jf, bias, R_frames = kb["Jf"], kb["bias"], kb["R"]
         z_st = []
         for i, frame in enumerate(self._feet):
             Jf[i] = p.CalcJacobianSpatialVelocity(ctx, kV, frame, self._zero3, W, W)
@@ -535,21 +514,27 @@ class WholeBodyController(LeafSystem):
             else:
                 X = frame.CalcPoseInWorld(ctx)
                 kb["Xp"][i] = X.translation()
-                e_rot[i] = _rot_error(R_head, X.rotation().matrix())
+                R_frames[i] = X.rotation().matrix()
         # upright pelvis and torso: orientation errors (and angular Jacobians, biases)
         for o, frame in enumerate((self._pelvis, self._torso)):
-            e_rot[2 + o] = _rot_error(R_head, frame.CalcPoseInWorld(ctx).rotation().matrix())
+            R_frames[2 + o] = frame.CalcRotationMatrixInWorld(ctx).matrix()
             if o == 1 or not self._pelvis_is_base:
                 kb["Jw_o"][o] = p.CalcJacobianAngularVelocity(ctx, kV, frame, W, W)
                 kb["bias_o"][o] = p.CalcBiasSpatialAcceleration(
                     ctx, kV, frame, self._zero3, W, W).rotational()
         # posture reference
-        z_ref = com_des[2]
+        z_ref = tb[3, 2]
         if self._terrain:     # the standing postures are tabled over the height above the feet
             z_ref = z_ref - (float(np.mean(z_st)) if z_st else 0.0)
         md = None if self._osqp is None else (self._modes.get(stance) or self._mode(stance))
-        self._assemble(M, h, q, v, c, cd, L, com_des, com_vel_des, com_acc_des, hdot_des,
-                       h_des, swing_target, self.posture_reference(z_ref), stance, md)
+        tb[0], tb[1], tb[2] = c, cd, L
+        kb["stance"][:] = stance
+        wbc_qp_kernel.fill(M, h, q, v, tb, swing_target, self.posture_reference(z_ref),
+                           kb["stance"], Jf, bias, kb["Jc"], kb["pc"], kb["Xp"], R_frames,
+                           self._R_head, kb["Jw_o"], kb["bias_o"], *self._kernel_data)
+        if md is not None:      # the contact mode's reduced problem, scaled variables
+            wbc_qp_kernel.reduce(kb["Q"], kb["lin"], self._A_full, self._lu_full, md["vi"],
+                                 md["rid"], md["d"], md["H"], md["q"], md["Ad"], md["lud"])
         A, l, u, Q, lin = self._A_full, self._l_full, self._u_full, kb["Q"], kb["lin"]
         if self._osqp is not None:
             sol = None
@@ -564,135 +549,11 @@ class WholeBodyController(LeafSystem):
             out.iterations = iters
             return out
         warm.x = sol
-        tau = np.minimum(np.maximum(kb["SA"] @ sol + kb["Sh"], self._neg_effort), self._effort)
+        tau = np.empty(self.nu)
+        wbc_qp_kernel.torques(self._stack, self._n_task, h, self._v_act_i, sol,
+                              self._effort, tau)
         return WbcSolution(True, tau, sol[nv:], sol[:nv], time.perf_counter() - t0,
                            time.thread_time() - c0, iters, warm)
-
-    def _assemble(self, M, h, q, v, c, cd, L, com_des, com_vel_des, com_acc_des, hdot_des,
-                  h_des, swing_target, q_ref, stance, md):
-        """Fill the QP of one tick from the plant's quantities (``_kbuf``, set by
-        :meth:`solve`) and the task inputs: the task rows ``A_task y ~ b_task`` (weights
-        ``w_task``), the dynamics rows ``A_dyn = [M, -Jc^T]`` (``A_dyn y + h = B tau``),
-        the cost ``Q``, ``lin``, the constraint rows ``A``, ``l``, ``u``, and, ``md`` not
-        None, the values of the contact mode's reduced OSQP problem. Each step is one
-        array operation on a block of rows: what costs here is the number of numpy calls,
-        not their arithmetic."""
-        P = self._p
-        kb = self._kbuf
-        nv = self.nv
-        A_dyn, A, lu = self._A_dyn, self._A_full, self._lu_full
-        l, u = lu
-        A_task, b_task, w_task = self._A_task, self._b_task, self._w_task
-        r_lin, r_h, r_sw, r_pel, r_tor, r_pos = self._rows
-        Jf, bias = kb["Jf"], kb["bias"]
-        Vf = Jf @ v
-        # dynamics [M, -Jc^T] y + h = B tau (a swing foot's forces are zero)
-        A_dyn[:, :nv] = M
-        st0, fb0, sw0 = self._r_st.start, self._r_fb.start, r_sw.start
-        for i in range(N_FEET):
-            fc = slice(nv + 12 * i, nv + 12 * i + 12)
-            rs = slice(st0 + 6 * i, st0 + 6 * i + 6)
-            rb = slice(fb0 + 12 * i, fb0 + 12 * i + 12)
-            sw = slice(sw0 + 6 * i, sw0 + 6 * i + 6)
-            if stance[i]:
-                A_dyn[:, fc] = -kb["Jc"][i].T
-                # cross-product matrices of the 4 corners (minus CoM) side by side: (3, 12)
-                A_task[r_h, fc] = (self._K_cross @ (kb["pc"][i].T - c).ravel()).reshape(3, 12)
-                # the sole does not accelerate (the stance damping pulls its velocity to 0)
-                A[rs, :nv] = Jf[i]
-                lu[:, rs] = -bias[i] - P.stance_damping * Vf[i]
-                lu[:, rb] = self._f_lohi
-                A_task[sw] = 0.0
-                b_task[sw] = 0.0
-                w_task[sw] = 0.0
-            else:
-                A_dyn[:, fc] = 0.0
-                A_task[r_h, fc] = 0.0
-                A[rs, :nv] = 0.0
-                lu[:, rs] = 0.0
-                lu[:, rb] = 0.0
-                # swing foot: PD on the target (lin. rows first, then angular)
-                tgt = swing_target[6 * i:6 * i + 6]
-                Vi, bi = Vf[i], bias[i]
-                a_lin = P.kp_swing * (tgt[:3] - kb["Xp"][i]) + P.kd_swing * (tgt[3:] - Vi[3:])
-                a_ang = P.kp_swing_rot * kb["e_rot"][i] - P.kd_swing_rot * Vi[:3]
-                A_task[sw, :nv] = Jf[i, self._lin_ang]
-                b_task[sw.start:sw.start + 3] = a_lin - bi[3:]
-                b_task[sw.start + 3:sw.stop] = a_ang - bi[:3]
-                w_task[sw] = self._w_swing
-        # centroidal tasks; Hdot_cmd = Hdot_des + k (H_des - H) tracks the planned momentum
-        b_task[r_lin] = com_acc_des + P.kp_com * (com_des - c) + P.kd_com * (com_vel_des - cd) \
-            - self._g
-        b_task[r_h] = hdot_des + P.k_ang_momentum * (h_des - L)
-        # upright pelvis and torso (a floating-base pelvis: angular velocity v[0:3], no
-        # bias, its rows of A_task the constant [I 0])
-        e_rot = kb["e_rot"]
-        if self._pelvis_is_base:
-            b_task[r_pel] = P.kp_pelvis * e_rot[2] - P.kd_pelvis * v[:3]
-        else:
-            Jw = kb["Jw_o"][0]
-            A_task[r_pel, :nv] = Jw
-            b_task[r_pel] = P.kp_pelvis * e_rot[2] - P.kd_pelvis * (Jw @ v) - kb["bias_o"][0]
-        Jw = kb["Jw_o"][1]
-        A_task[r_tor, :nv] = Jw
-        b_task[r_tor] = P.kp_torso * e_rot[3] - P.kd_torso * (Jw @ v) - kb["bias_o"][1]
-        ix = self._ix
-        b_task[r_pos] = P.kp_posture * (q_ref - q[ix["q_act"]]) - P.kd_posture * v[ix["v_act"]]
-        # Q = 2 A^T W A + 2 diag(reg) + 2 w_tau (S A_dyn)^T (S A_dyn) = G^T G + 2 diag(reg),
-        # lin = -2 A^T W b + 2 w_tau (S A_dyn)^T S h, with G the rows of A and S A_dyn
-        # scaled by sqrt(2 w)
-        nt = A_task.shape[0]
-        sw = self._sqrt_w
-        np.sqrt(2.0 * w_task, out=sw[:nt])
-        bs = self._b_stack
-        np.negative(h, out=bs[nt:])
-        G = self._G
-        np.multiply(self._stack, sw[:, None], out=G)
-        Q = kb["Q"]
-        np.matmul(G.T, G, out=Q)
-        Q.ravel()[::Q.shape[0] + 1] += self._reg
-        lin = kb["lin"]
-        np.matmul(G.T, sw * bs, out=lin)
-        np.negative(lin, out=lin)
-        # the actuated rows of the dynamics: tau = SA y + Sh (the torques of the solution)
-        SA = kb["SA"] = A_dyn[ix["v_act"]]
-        Sh = kb["Sh"] = h[ix["v_act"]]
-        # base dynamics and torque limits
-        br = ix["base_rows"]
-        A[self._r_base] = A_dyn[br]
-        lu[:, self._r_base] = -h[br]
-        tr = ix["tau_rows"]
-        A[self._r_tau] = SA[tr]
-        lu[:, self._r_tau] = self._effort_lohi - Sh[tr]
-        # swing-leg joint limits: the acceleration that stops at the limit within T
-        # (a joint the QP drives into its stop no longer moves as planned)
-        T = P.joint_limit_horizon
-        if T > 0.0:
-            qj, vj = q[ix["lim_q"]], v[ix["lim_v"]]
-            lu[:, self._r_lim] = 2.0 * (self._q_lohi - qj - T * vj) / (T * T)
-        nl = self._n_leg
-        if not T > 0.0 and self._all_limits:
-            lu[:, self._r_lim] = _NO_BOUNDS
-        for i in range(N_FEET):
-            if (stance[i] and not self._all_limits) or not T > 0.0:
-                # (the OSQP problems hold the swing leg's rows only)
-                rl = slice(self._r_lim.start + nl * i, self._r_lim.start + nl * i + nl)
-                lu[:, rl] = _NO_BOUNDS
-            elif not stance[i] and P.swing_knee_min > 0.0 and swing_target[6 * i + 5] > 0.0:
-                # the foot is to rise: the knee's limit on the straight side is the bend
-                j, Tk = self._knee[i], P.swing_knee_horizon
-                r = self._r_lim.start + j
-                if self._knee_flexion > 0:
-                    lo = 2.0 * (max(self._q_lo[j], P.swing_knee_min) - qj[j] - Tk * vj[j]) \
-                        / (Tk * Tk)
-                    l[r] = min(max(l[r], lo), u[r])
-                else:
-                    hi = 2.0 * (min(self._q_hi[j], -P.swing_knee_min) - qj[j] - Tk * vj[j]) \
-                        / (Tk * Tk)
-                    u[r] = max(min(u[r], hi), l[r])
-        if md is not None:      # the contact mode's reduced problem, scaled variables
-            np.multiply(lin[md["vi"]], md["d"], out=md["q"])
-            np.take(lu, md["rid"], axis=1, out=md["lud"])
 
     def _solve_drake(self, Q, lin, A, l, u, warm):
         """Drake's OsqpSolver on the full problem, from the last solution (it sets
@@ -751,7 +612,7 @@ class WholeBodyController(LeafSystem):
         self._A_task[r_pos.start + np.arange(nu), self._v_act] = 1.0
         self._w_task[r_pos] = P.w_posture
         self._reg = 2.0 * np.concatenate([np.full(nv, P.w_vdot), np.full(NF, P.w_force)])
-        self._R_head = RotationMatrix.MakeZRotation(P.heading).matrix()
+        self._R_head = np.ascontiguousarray(RotationMatrix.MakeZRotation(P.heading).matrix())
         self._zero3 = np.zeros(3)
         # is the pelvis the floating base with v[0:3] its world angular velocity?
         tmp = self._plant.CreateDefaultContext()
@@ -772,19 +633,37 @@ class WholeBodyController(LeafSystem):
         self._effort_tr = self._effort[self._tau_rows]
         self._effort_lohi = np.array([-self._effort_tr, self._effort_tr])
         self._q_lohi = np.array([self._q_lo, self._q_hi])
-        self._ix = {name: _index(getattr(self, "_" + name)) for name in
-                    ("q_act", "v_act", "base_rows", "tau_rows", "lim_q", "lim_v")}
         self._w_swing = np.array([P.w_swing_pos] * 3 + [P.w_swing_rot] * 3)
-        self._lin_ang = np.array([3, 4, 5, 0, 1, 2])
-        # (36 x 12) map from the 4 corner offsets r (4 x 3, row-major) to the (3 x 12)
-        # block [skew(r_0) .. skew(r_3)] of the angular-momentum-rate row
-        K = np.zeros((3, 12, 12))
-        for k in range(N_CORNERS):
-            for a in range(3):
-                e = np.zeros(3)
-                e[a] = 1.0
-                K[:, 3 * k:3 * k + 3, 3 * k + a] = np.cross(e, np.eye(3), axisb=0, axisc=0)
-        self._K_cross = K.reshape(36, 12)
+        # the kernel's constant arguments (wbc_qp_kernel.fill after the workspace)
+        K = wbc_qp_kernel
+        gains = np.zeros(K.N_GAINS)
+        for i, name in ((K.STANCE_DAMPING, "stance_damping"), (K.KP_SWING, "kp_swing"),
+                        (K.KD_SWING, "kd_swing"), (K.KP_SWING_ROT, "kp_swing_rot"),
+                        (K.KD_SWING_ROT, "kd_swing_rot"), (K.KP_COM, "kp_com"),
+                        (K.KD_COM, "kd_com"), (K.K_ANG_MOMENTUM, "k_ang_momentum"),
+                        (K.KP_PELVIS, "kp_pelvis"), (K.KD_PELVIS, "kd_pelvis"),
+                        (K.KP_TORSO, "kp_torso"), (K.KD_TORSO, "kd_torso"),
+                        (K.KP_POSTURE, "kp_posture"), (K.KD_POSTURE, "kd_posture"),
+                        (K.LIMIT_HORIZON, "joint_limit_horizon"),
+                        (K.KNEE_MIN, "swing_knee_min"), (K.KNEE_HORIZON, "swing_knee_horizon")):
+            gains[i] = float(getattr(P, name))
+        layout = np.zeros(K.N_LAYOUT, dtype=np.int64)
+        layout[[K.NT, K.R_LIN, K.R_H, K.R_SW, K.R_PEL, K.R_TOR, K.R_POS]] = \
+            [k] + [r.start for r in rows]
+        layout[[K.R_BASE, K.R_ST, K.R_TAU, K.R_FB, K.R_LIM]] = \
+            [r.start for r in (self._r_base, self._r_st, self._r_tau, self._r_fb, self._r_lim)]
+        layout[K.N_LIM] = self._r_lim.stop - self._r_lim.start
+        layout[K.N_LEG] = self._n_leg
+        layout[K.PELVIS_IS_BASE] = self._pelvis_is_base
+        layout[K.ALL_LIMITS] = self._all_limits
+        layout[K.KNEE_FLEXION] = 1 if self._knee_flexion > 0 else -1
+        ints = [np.ascontiguousarray(a, dtype=np.int64) for a in (
+            self._q_act, self._v_act, self._base_rows, self._tau_rows, self._lim_q,
+            self._lim_v, self._knee)]
+        self._n_task, self._v_act_i = k, ints[1]
+        self._kernel_data = (gains, layout, *ints, self._f_lohi, self._effort_lohi,
+                             self._q_lohi, self._w_swing, self._g, self._reg,
+                             self._stack, self._b_stack, self._w_task, self._sqrt_w, self._G)
         self._prog = None
         # what the plant computes at a state (per foot: the sole's spatial Jacobian and
         # bias acceleration, the corners' Jacobian and positions, the sole position; the
@@ -792,9 +671,12 @@ class WholeBodyController(LeafSystem):
         # angular Jacobians and bias accelerations), and the cost
         self._kbuf = dict(Jf=np.zeros((N_FEET, 6, nv)), bias=np.zeros((N_FEET, 6)),
                           Jc=np.zeros((N_FEET, 12, nv)), pc=np.zeros((N_FEET, 3, N_CORNERS)),
-                          Xp=np.zeros((N_FEET, 3)), e_rot=np.zeros((4, 3)),
+                          Xp=np.zeros((N_FEET, 3)), R=np.zeros((4, 3, 3)),
                           Jw_o=np.zeros((2, 3, nv)), bias_o=np.zeros((2, 3)),
-                          Q=np.zeros((ny, ny)), lin=np.zeros(ny), SA=None, Sh=None)
+                          Q=np.zeros((ny, ny)), lin=np.zeros(ny), tasks=np.zeros((8, 3)),
+                          stance=np.zeros(N_FEET, dtype=np.int64))
+        self._kernel_data += (self._kbuf["Q"], self._kbuf["lin"], self._A_full,
+                              self._lu_full)
 
     def _setup_osqp(self):
         """Persistent OSQP problems with fixed sparsity patterns (``osqp`` package):
@@ -887,10 +769,8 @@ class WholeBodyController(LeafSystem):
         rid = ri[~np.isin(ri, tangential)] if self._mu <= 1.0 else ri
         md = dict(k=_mode_index(mode), rho_adapted=False, vi=vi, ri=ri, d=d, Pm=Pm, Am=Am,
                   P_flat=P_flat, A_flat=A_flat, dPP=d[pr] * d[pc], dA=d[cols],
-                  # the dense cost and rows (DAQP): every entry, row-major
-                  H_flat=(vi[:, None] * ny + vi[None, :]).ravel(), dH=np.outer(d, d).ravel(),
-                  rid=rid, Ad_flat=(rid[:, None] * ny + vi[None, :]).ravel(),
-                  dAd=np.tile(d, len(rid)),
+                  # the dense cost and rows (DAQP), written by wbc_qp_kernel.reduce
+                  rid=rid, H=np.zeros((n, n)), Ad=np.zeros((len(rid), n)),
                   # DAQP's row kinds: 5 an equality (the base dynamics, the stance feet), 0
                   # two-sided bounds
                   sense=np.where(rid < self._r_st.stop, 5, 0).astype(np.intc),
@@ -971,9 +851,7 @@ class WholeBodyController(LeafSystem):
         None, iterations, the warm start after the solve: the solution and, as this
         mode's dual, DAQP's multipliers, which have OSQP's sign convention)."""
         vi, d = md["vi"], md["d"]
-        n, m = len(vi), len(md["rid"])
-        H = np.multiply(self._kbuf["Q"].ravel()[md["H_flat"]], md["dH"]).reshape(n, n)
-        Ad = np.multiply(self._A_full.ravel()[md["Ad_flat"]], md["dAd"]).reshape(m, n)
+        H, Ad = md["H"], md["Ad"]
         l, u = md["lud"]
         # (DAQP reads an array's memory as contiguous whatever its strides: every
         # argument is a contiguous array)
