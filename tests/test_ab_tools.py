@@ -1,12 +1,14 @@
-"""tools/controller_ab.py and tools/wbc_ab.py: their bad input, refused in one line before
+"""tools/controller_ab.py and tools/wbc_ab.py (tools/ab_trees.py): their bad input, refused in one line before
 anything runs."""
 import importlib.util
 import pathlib
+import sys
 
 import pytest
 
 _TOOLS = pathlib.Path(__file__).resolve().parents[1] / "tools"
 _REPO = str(_TOOLS.parent)
+sys.path.insert(0, str(_TOOLS))      # (the tools import their shared module, as scripts do)
 
 
 def _load(name):

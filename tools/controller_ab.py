@@ -15,12 +15,10 @@ and the ratio old / new.
 """
 from __future__ import annotations
 
-import argparse
-import json
-import os
-import subprocess
 import sys
 import tempfile
+
+import ab_trees
 
 RECORD = r"""
 import sys
@@ -48,40 +46,11 @@ print(json.dumps(dict(cpu=r["cpu_per_sim_s"], framework=r["framework_cpu_per_sim
 FIGURES = ("cpu", "framework", "mpc", "wbc")
 
 
-def _tree(path):
-    path = os.path.abspath(path)
-    if not os.path.isfile(os.path.join(path, "drake_dcm", "__init__.py")):
-        raise SystemExit(f"error: {path} is not a checkout of drake-dcm (no drake_dcm/__init__.py)")
-    return path
-
-
-def _run(code, *args):
-    out = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True)
-    if out.returncode != 0:
-        raise SystemExit(f"error: the benchmark of {args[0]} failed:\n{out.stderr[-2000:]}")
-    return out.stdout
-
-
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("old")
-    ap.add_argument("new")
-    ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--scenario", default="paper_fig2")
-    a = ap.parse_args(argv)
-    if a.rounds < 1:
-        raise SystemExit(f"error: --rounds: expected at least 1, got {a.rounds}")
-    trees = {"old": _tree(a.old), "new": _tree(a.new)}
+    a = ab_trees.parse(__doc__, argv)
     with tempfile.TemporaryDirectory() as tmp:
-        states = os.path.join(tmp, "states.npz")
-        _run(RECORD, trees["new"], a.scenario, states)
-        res = {k: [] for k in trees}
-        for i in range(a.rounds):
-            for name, tree in trees.items():
-                r = json.loads(_run(CHILD, tree, a.scenario, states).splitlines()[-1])
-                res[name].append(r)
-                print(f"round {i + 1} {name}: " + ", ".join(
-                    f"{k} {r[k]:.3f}" for k in FIGURES), flush=True)
+        res = ab_trees.take_turns(a, RECORD, CHILD, tmp, lambda i, name, r: print(
+            f"round {i} {name}: " + ", ".join(f"{k} {r[k]:.3f}" for k in FIGURES), flush=True))
     med = {n: {k: sorted(r[k] for r in rs)[len(rs) // 2] for k in FIGURES}
            for n, rs in res.items()}
     print("median over the rounds (cpu and framework in CPU-s per simulated s, mpc and wbc "

@@ -15,12 +15,13 @@ solution to the solver's tolerance).
 """
 from __future__ import annotations
 
-import argparse
-import json
 import os
-import subprocess
 import sys
 import tempfile
+
+import numpy as np
+
+import ab_trees
 
 # the inputs of every solve, in NEW_TREE
 RECORD = r"""
@@ -42,7 +43,7 @@ def spy(self, x_plant, com, comv, coma, hdot, sched, swing, h_des=None, warm=Non
     return solve(self, x_plant, com, comv, coma, hdot, sched, swing, h_des, warm, patches)
 wm.WholeBodyController.solve = spy
 bc.humanoid_controller(s, t, x)
-np.save(sys.argv[3], np.array(rows))
+np.savez(sys.argv[3], rows=np.array(rows))
 """
 
 # one tree's WBC (built as the controller builds it) over the recorded inputs
@@ -64,7 +65,7 @@ plant = controller_plant(s)
 _, parts = add_walking_controller(DiagramBuilder(), s, plant, plan,
                                   HeightPlan.from_scenario(s, plan))
 wbc = next(p for p in parts.values() if isinstance(p, WholeBodyController))
-rows = np.load(sys.argv[3])
+rows = np.load(sys.argv[3])["rows"]
 nx = plant.num_positions() + plant.num_velocities()
 cpu, out, warm = [], [], None
 for r in rows:
@@ -82,42 +83,14 @@ print(json.dumps(dict(median=1e3 * float(np.median(cpu)),
 """
 
 
-def _tree(path):
-    path = os.path.abspath(path)
-    if not os.path.isfile(os.path.join(path, "drake_dcm", "__init__.py")):
-        raise SystemExit(f"error: {path} is not a checkout of drake-dcm (no drake_dcm/__init__.py)")
-    return path
-
-
-def _run(code, *args):
-    out = subprocess.run([sys.executable, "-c", code, *args], capture_output=True, text=True)
-    if out.returncode != 0:
-        raise SystemExit(f"error: the benchmark of {args[0]} failed:\n{out.stderr[-2000:]}")
-    return out.stdout
-
-
 def main(argv=None) -> int:
-    import numpy as np
-    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("old")
-    ap.add_argument("new")
-    ap.add_argument("--rounds", type=int, default=3)
-    ap.add_argument("--scenario", default="paper_fig2")
-    a = ap.parse_args(argv)
-    if a.rounds < 1:
-        raise SystemExit(f"error: --rounds: expected at least 1, got {a.rounds}")
-    trees = {"old": _tree(a.old), "new": _tree(a.new)}
+    a = ab_trees.parse(__doc__, argv)
     with tempfile.TemporaryDirectory() as tmp:
-        inputs = os.path.join(tmp, "inputs.npy")
-        _run(RECORD, trees["new"], a.scenario, inputs)
-        res = {k: [] for k in trees}
-        outs = {k: os.path.join(tmp, k + ".npy") for k in trees}
-        for i in range(a.rounds):
-            for name, tree in trees.items():
-                r = json.loads(_run(CHILD, tree, a.scenario, inputs, outs[name]).splitlines()[-1])
-                res[name].append(r)
-                print(f"round {i + 1} {name}: solve CPU median {r['median']:.3f} ms, "
-                      f"p99 {r['p99']:.3f} ms", flush=True)
+        outs = {k: os.path.join(tmp, k + ".npy") for k in ("old", "new")}
+        res = ab_trees.take_turns(
+            a, RECORD, CHILD, tmp, lambda i, name, r: print(
+                f"round {i} {name}: solve CPU median {r['median']:.3f} ms, p99 {r['p99']:.3f} ms",
+                flush=True), child_args=lambda name: (outs[name],))
         o, n = np.load(outs["old"]), np.load(outs["new"])
         nu = res["new"][0]["nu"]
     med = {k: sorted(r["median"] for r in rs)[len(rs) // 2] for k, rs in res.items()}
