@@ -138,7 +138,6 @@ from pydrake.systems.framework import LeafSystem
 
 from drake_dcm.config.wbc import WbcParams
 from drake_dcm.robots import load_robot
-from drake_dcm.systems import wbc_qp_kernel
 
 N_CORNERS = 4
 N_FEET = 2
@@ -152,8 +151,6 @@ STATUS_SIZE = 5
 # an actuator without an effort limit in the model gets this one [N m]: large enough
 # never to bind, finite so that the QP rows stay well scaled
 _NO_EFFORT_LIMIT = 1e4
-# "no bound": OSQP and DAQP take +-1e30 as infinite
-_INF = wbc_qp_kernel.INF
 
 
 @dataclasses.dataclass
@@ -235,6 +232,9 @@ class WholeBodyController(LeafSystem):
     def __init__(self, plant, mu: float = 0.7, params: WbcParams | None = None, robot=None,
                  terrain: bool = False):
         super().__init__()
+        # imported here: numba and its LLVM are loaded by the processes that build a WBC only
+        from drake_dcm.systems import wbc_qp_kernel
+        self._kernel = wbc_qp_kernel
         self._terrain = bool(terrain)
         self._p = params if params is not None else WbcParams()
         self._robot = robot = robot if robot is not None else load_robot()
@@ -406,7 +406,8 @@ class WholeBodyController(LeafSystem):
         self._A_full[self._r_fb, nv:] = np.eye(NF)
         self._A_full[self._r_lim.start + np.arange(n_lim), self._lim_v] = 1.0
         # the bounds l, u as the rows of one array (a block of both is one operation)
-        self._lu_full = np.array([np.full(self._m, -_INF), np.full(self._m, _INF)])
+        inf = self._kernel.INF
+        self._lu_full = np.array([np.full(self._m, -inf), np.full(self._m, inf)])
         self._l_full, self._u_full = self._lu_full
         self._u_full[self._r_fr] = 0.0
 
@@ -529,11 +530,11 @@ class WholeBodyController(LeafSystem):
         md = None if self._osqp is None else (self._modes.get(stance) or self._mode(stance))
         tb[0], tb[1], tb[2] = c, cd, L
         kb["stance"][:] = stance
-        wbc_qp_kernel.fill(M, h, q, v, tb, swing_target, self.posture_reference(z_ref),
+        self._kernel.fill(M, h, q, v, tb, swing_target, self.posture_reference(z_ref),
                            kb["stance"], Jf, bias, kb["Jc"], kb["pc"], kb["Xp"], R_frames,
                            self._R_head, kb["Jw_o"], kb["bias_o"], *self._kernel_data)
         if md is not None:      # the contact mode's reduced problem, scaled variables
-            wbc_qp_kernel.reduce(kb["Q"], kb["lin"], self._A_full, self._lu_full, md["vi"],
+            self._kernel.reduce(kb["Q"], kb["lin"], self._A_full, self._lu_full, md["vi"],
                                  md["rid"], md["d"], md["H"], md["q"], md["Ad"], md["lud"])
         A, l, u, Q, lin = self._A_full, self._l_full, self._u_full, kb["Q"], kb["lin"]
         if self._osqp is not None:
@@ -550,7 +551,7 @@ class WholeBodyController(LeafSystem):
             return out
         warm.x = sol
         tau = np.empty(self.nu)
-        wbc_qp_kernel.torques(self._stack, self._n_task, h, self._v_act_i, sol,
+        self._kernel.torques(self._stack, self._n_task, h, self._v_act_i, sol,
                               self._effort, tau)
         return WbcSolution(True, tau, sol[nv:], sol[:nv], time.perf_counter() - t0,
                            time.thread_time() - c0, iters, warm)
@@ -635,7 +636,7 @@ class WholeBodyController(LeafSystem):
         self._q_lohi = np.array([self._q_lo, self._q_hi])
         self._w_swing = np.array([P.w_swing_pos] * 3 + [P.w_swing_rot] * 3)
         # the kernel's constant arguments (wbc_qp_kernel.fill after the workspace)
-        K = wbc_qp_kernel
+        K = self._kernel
         gains = np.zeros(K.N_GAINS)
         for i, name in ((K.STANCE_DAMPING, "stance_damping"), (K.KP_SWING, "kp_swing"),
                         (K.KD_SWING, "kd_swing"), (K.KP_SWING_ROT, "kp_swing_rot"),
