@@ -64,3 +64,29 @@ def test_an_npy_array_is_a_one_line_error(tmp_path, capsys):
     assert main(["compare-logs", str(a), str(c)]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "c.npy: not a run log" in err[0], err
+
+
+def test_set_moves_the_touchdowns_with_the_plan(tmp_path, capsys):
+    """The runs' settings give the plan: a longer single support moves the touchdowns to
+    those of the plan with that setting."""
+    from drake_dcm.config.load import with_settings
+    a, b = tmp_path / "a.npz", tmp_path / "b.npz"
+    _log(a, 0.0)
+    _log(b, 0.0)
+    assert main(["compare-logs", str(a), str(b), "--set", "gait.ssp=0.95", "--json"]) == 0
+    td = np.array(json.loads(capsys.readouterr().out)["times_s"][:-1])
+    longer = FootstepPlan.from_scenario(with_settings(load_scenario("paper_fig2"),
+                                                      ["gait.ssp=0.95"])).touchdown
+    default = FootstepPlan.from_scenario(load_scenario("paper_fig2")).touchdown
+    assert np.allclose(td, longer[longer <= 8.0])
+    assert td[1] > default[1] + 0.1
+
+
+def test_a_bad_setting_or_robot_is_a_one_line_error(tmp_path, capsys):
+    a = tmp_path / "a.npz"
+    _log(a, 0.0)
+    for argv, what in ((["--set", "gait.nosuch=1"], "gait.nosuch"),
+                       (["--robot", "nosuch"], "nosuch")):
+        assert main(["compare-logs", str(a), str(a), *argv]) == 2
+        err = capsys.readouterr().err.strip().splitlines()
+        assert len(err) == 1 and what in err[0], err

@@ -77,7 +77,7 @@ def run_once(cli, logger_exe, scenario, sets, extra, inproc, folder, tag):
     finally:
         os.killpg(logger.pid, signal.SIGINT)
         logger.wait(timeout=30)
-    cmp = subprocess.run([cli, "compare-logs", inproc, robot_log, "--scenario", scenario],
+    cmp = subprocess.run([cli, "compare-logs", inproc, robot_log, "--scenario", scenario, *sets],
                          capture_output=True, text=True)
     return _parse(ctl.stdout + ctl.stderr + sim_out + cmp.stdout)
 

@@ -5,7 +5,8 @@ against the two-process LCM run of ``robot-sim --log``).
 Both logs need ``t`` (s) and ``com`` (n, 3); the CoM of each is linearly interpolated
 at every touchdown time of the scenario's plan (and at the end of the shorter run).
 Prints one line per touchdown and the maximum horizontal distance; ``--json`` prints
-one object instead. Exit 0, or 2 on a bad file.
+one object instead. ``--robot`` and ``--set`` take the runs' settings (the plan's timing
+gives the touchdowns). Exit 0, or 2 on a bad file or setting.
 """
 from __future__ import annotations
 
@@ -52,11 +53,12 @@ def _load(path):
 
 
 def cmd_compare(args) -> int:
+    from drake_dcm.apps.common import scenario_with_overrides
     from drake_dcm.config.humanoid import humanoid_scenario
     from drake_dcm.model.gait import FootstepPlan
-    from drake_dcm.config.load import load_scenario
     a, b = _load(args.a), _load(args.b)
-    s = load_scenario(args.scenario)
+    # (the runs' settings: a --set that moves the plan's timing moves the touchdowns)
+    s = scenario_with_overrides(args)
     plan = FootstepPlan.from_scenario(humanoid_scenario(s)[0])
     r = compare(a, b, plan)
     if args.json:
@@ -71,10 +73,13 @@ def cmd_compare(args) -> int:
 
 
 def add_parser(sub):
+    from drake_dcm.apps.common import add_robot_argument, add_set_argument
     p = sub.add_parser("compare-logs", help="CoM distance of two runs at the plan's touchdowns")
     p.add_argument("a", help="run log (.npz with t, com)")
     p.add_argument("b", help="run log (.npz with t, com)")
     p.add_argument("--scenario", default="paper_fig2", help="scenario whose plan gives the touchdowns")
+    add_robot_argument(p)
+    add_set_argument(p)
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_compare)
     return p
