@@ -139,8 +139,10 @@ class Solver:
                              le=100000)
     schedule: list[AdmmPhase] = param(doc="ADMM phases [iterations, check every, alpha]",
                                       max_length=20, factory=_schedule)
-    time_limit: float = param(0.0, "wall-clock limit of a tick's solve (0: none; a limit makes "
-                              "results depend on the machine's load)", unit="s", ge=0.0, le=10.0)
+    time_limit: float = param(0.0, "wall-clock limit of a tick's QP solve, from its warm "
+                              "start (the assembly of its values before is not counted; 0: "
+                              "none; a limit makes results depend on the machine's load)",
+                              unit="s", ge=0.0, le=10.0)
     active_set_iters: int = param(10, "factorisations of the active-set solve before ADMM "
                                   "(0: ADMM only)", ge=0, le=1000)
     active_set_after: int = param(12, "factorisations of a second active-set solve from an "

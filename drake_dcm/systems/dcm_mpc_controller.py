@@ -31,7 +31,10 @@ Output ports:
     status         (6)  [code (0 ok, 1 solver failed: previous plan used, 2 bad state held),
                          solve time s, solver iterations (active-set factorisations plus
                          ADMM iterations), solver failures, bad states, overruns (solves
-                         longer than ``mpc.solver.time_limit``, when it is set)]
+                         longer than ``mpc.solver.time_limit``, when it is set: the whole
+                         solve, its values' assembly included, while the limit stops the
+                         QP only; a tick whose QP the limit cuts short also counts as a
+                         failure)]
     timing         (2 n) the timeline [liftoff, touchdown] per footstep, s: the plan's, or
                          as adapted by the MPC in the modes with timing (``mpc.timing``)
 """
