@@ -31,12 +31,12 @@ class LcmConfig:
                                  le=10.0)
     scenario_period: float = param(1.0, "controller: period of the scenario-name message "
                                    "(controller time)", unit="s", gt=0.0)
-    # a 10 ms MPC period also holds five WBC solves, and a longer MPC tick delays the next
-    # command: the real-time controller bounds each solve
+    # the MPC and the WBC share the controller's thread: a longer MPC tick delays the next
+    # command, so the real-time controller bounds each solve
     mpc_time_limit: float = param(0.0015, "controller: wall-clock limit of an MPC solve, set as "
                                   "its mpc.solver.time_limit (0: none)", unit="s", ge=0.0,
                                   le=10.0)
-    # four robot states (1 kHz) behind; at a 500 Hz WBC, two missed commands
+    # four robot states (1 kHz) behind: half the command period of the 125 Hz WBC
     loop_lag_limit: float = param(0.004, "controller: a loop step that ends more than this "
                                   "behind real time counts as a loop overrun (on the status "
                                   "channel)", unit="s", gt=0.0, le=10.0)
