@@ -24,9 +24,10 @@ Two tests per stack:
             round trips per second, CPU (user + system, every thread) per round trip
             of each process, and the round-trip latency.
 ``stream``  the robot sends states at ``--rate`` Hz for ``--duration`` s; the controller
-            runs in real time at the WBC's command period (2 ms), as the controller
-            process does: CPU per simulated second and per state, states lost, and the
-            latency of the commands (which wait for the decoder's next poll).
+            runs in real time at the WBC's command period (``humanoid.wbc_period``,
+            8 ms), as the controller process does: CPU per simulated second and per
+            state, states lost, and the latency of the commands (which wait for the
+            decoder's next poll).
 
 A third table times the two codecs on one message in process: the generated
 ``lcm-gen`` Python (``robot_state_t.decode`` / ``encode``) and
@@ -47,10 +48,13 @@ from urllib.parse import parse_qs, urlparse
 
 import numpy as np
 
+from drake_dcm.config.humanoid import Humanoid
 from drake_dcm.evaluation.stats import summary_stats
 
 STACKS = ("drake", "lcm", "udp")
-PERIOD = 0.002              # s, the controller's state poll and command period (500 Hz)
+# s, the controller's state poll and command period: as `drake-dcm controller`'s, the
+# default humanoid.wbc_period (125 Hz)
+PERIOD = Humanoid().wbc_period
 
 
 # --------------------------------------------------------------------------------------
