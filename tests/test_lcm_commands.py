@@ -22,6 +22,10 @@ def test_controller_options_override_the_lcm_section():
     assert (c.url, c.watchdog_timeout, c.first_state_timeout, c.max_lead, c.mpc_time_limit) \
         == ("memq://", 0.03, 5.0, 0.004, 0.002)
     assert s.mpc.solver.time_limit == 0.002        # the controller's own copy
+    assert s.mpc.timing.time_limit == LcmConfig().mpc_search_time_limit > 0.0
+    s = controller_scenario(_args("controller", "paper_comparison",
+                                  "--mpc-search-time-limit", "0.006"))
+    assert (s.lcm.mpc_search_time_limit, s.mpc.timing.time_limit) == (0.006, 0.006)
     d = LcmConfig()
     assert (c.command_timeout, c.max_lag) == (d.command_timeout, d.max_lag)
 
@@ -49,6 +53,7 @@ def test_robot_sim_options_override_the_lcm_section():
     ("--watchdog-timeout", "-1", "lcm.watchdog_timeout"),
     ("--watchdog-timeout", "nan", "lcm.watchdog_timeout"),
     ("--mpc-time-limit", "-0.001", "lcm.mpc_time_limit"),
+    ("--mpc-search-time-limit", "-0.001", "lcm.mpc_search_time_limit"),
     ("--max-lead", "0", "lcm.max_lead"),
 ])
 def test_an_option_out_of_bounds_names_option_and_field(option, value, field):

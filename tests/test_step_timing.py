@@ -202,3 +202,30 @@ def test_the_plant_lands_the_foot_at_the_adapted_time(pushed):
     lift = np.flatnonzero(np.isnan(left))[0]                 # footstep 0 lifts off
     landed = t[lift + np.flatnonzero(np.isfinite(left[lift:]))[0]]
     assert landed == pytest.approx(final[n], abs=2e-3)
+
+
+@pytest.mark.parametrize("limit, searched", [(0.0, "all"), (1e-9, "none")])
+def test_the_search_stops_at_its_time_limit(limit, searched):
+    """``mpc.timing.time_limit``: candidates are started only within it (the controller
+    sets it so that a searching tick does not stall its loop); the current timeline is
+    solved either way, and the tick still commands a finite plan."""
+    import math
+    from drake_dcm.mpc.tick import MpcTick
+    s = _scenario()
+    s.mpc.timing.time_limit = limit
+    tick = MpcTick(s)
+    plan = FootstepPlan.from_scenario(s)
+    t = float(np.floor((plan.liftoff[0] + 0.1) / s.mpc.period) * s.mpc.period)
+    # a CoM running forward mid-swing: the DCM far from its reference, so the tick searches
+    com = np.array([0.0, 0.0, s.height.com_height, 0.4, 0.0, 0.0])
+    solves = []
+    solve_on = tick._solve_on
+    tick._solve_on = lambda *a: solves.append(1) or solve_on(*a)
+    state = tick.initial_state()
+    state, out = tick.step(state, t, com)
+    assert state.searches == 1
+    n_candidates = len(candidates(plan, t, s.mpc.period, TimingSearch.from_scenario(s),
+                                  search=True))
+    assert n_candidates > 3
+    assert len(solves) == (n_candidates if searched == "all" else 1)
+    assert all(math.isfinite(v) for v in out.cop)

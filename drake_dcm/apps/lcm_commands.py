@@ -23,8 +23,11 @@ that field for the run, after ``--set``: ``--lcm-url`` sets ``lcm.url``,
 ``--watchdog-timeout`` ``lcm.watchdog_timeout``, ``--command-timeout``
 ``lcm.command_timeout``, ``--first-state-timeout`` ``lcm.first_state_timeout``,
 ``--max-lead`` ``lcm.max_lead``, ``--max-lag`` ``lcm.max_lag``, ``--mpc-time-limit``
-``lcm.mpc_time_limit``. The controller runs the MPC with ``mpc.solver.time_limit =
-lcm.mpc_time_limit`` (default 1.5 ms): a hard tick must not stall the real-time loop.
+``lcm.mpc_time_limit``, ``--mpc-search-time-limit`` ``lcm.mpc_search_time_limit``. The
+controller runs the MPC with ``mpc.solver.time_limit =
+lcm.mpc_time_limit`` (default 1.5 ms) and, in the modes with step timing,
+``mpc.timing.time_limit = lcm.mpc_search_time_limit`` (4 ms): a hard tick must not stall the
+real-time loop.
 
 Start-up. ``robot-sim`` holds the robot (clock stopped, standing start) and re-sends
 its initial state every ``lcm.hold_resend_period`` (5 ms) until the first valid
@@ -99,7 +102,8 @@ _DEFAULT = LcmConfig()
 # option (argparse dest) -> field of the scenario's lcm section
 CONTROLLER_OPTIONS = {"lcm_url": "url", "watchdog_timeout": "watchdog_timeout",
                       "first_state_timeout": "first_state_timeout", "max_lead": "max_lead",
-                      "mpc_time_limit": "mpc_time_limit"}
+                      "mpc_time_limit": "mpc_time_limit",
+                      "mpc_search_time_limit": "mpc_search_time_limit"}
 ROBOT_SIM_OPTIONS = {"lcm_url": "url", "command_timeout": "command_timeout",
                      "max_lag": "max_lag"}
 
@@ -123,10 +127,12 @@ def lcm_scenario(args, options: dict):
 
 def controller_scenario(args):
     """The controller's scenario: :func:`lcm_scenario` with the controller's options, and
-    ``mpc.solver.time_limit = lcm.mpc_time_limit`` (this run's copy: in real time a hard
-    tick must not stall the loop; simulations keep the scenario's limit)."""
+    ``mpc.solver.time_limit = lcm.mpc_time_limit`` and ``mpc.timing.time_limit =
+    lcm.mpc_search_time_limit`` (this run's copy: in real time a hard tick must not stall
+    the loop; simulations keep the scenario's limits)."""
     s = lcm_scenario(args, CONTROLLER_OPTIONS)
     s.mpc.solver.time_limit = s.lcm.mpc_time_limit
+    s.mpc.timing.time_limit = s.lcm.mpc_search_time_limit
     return s
 
 
@@ -242,6 +248,8 @@ def add_lcm_parsers(sub):
     _field_option(c, "first_state_timeout", "wall time to wait for the first robot state")
     _field_option(c, "max_lead", "lead of the controller's clock over the newest robot state")
     _field_option(c, "mpc_time_limit", "wall-clock limit of one MPC solve (0: none)")
+    _field_option(c, "mpc_search_time_limit", "wall-clock budget of a tick's timeline search "
+                  "in the +timing modes (0: none)")
     c.add_argument("--log", help="write the controller-side log (.npz)")
     c.set_defaults(func=cmd_controller)
 

@@ -36,6 +36,12 @@ class LcmConfig:
     mpc_time_limit: float = param(0.0015, "controller: wall-clock limit of an MPC solve, set as "
                                   "its mpc.solver.time_limit (0: none)", unit="s", ge=0.0,
                                   le=10.0)
+    # a step-timing tick solves up to a dozen timelines (about 14 ms at N = 100): within
+    # half a command period, the WBC's next solve still runs on time
+    mpc_search_time_limit: float = param(0.004, "controller: wall-clock budget of a tick's "
+                                         "timeline search (the +timing modes), set as its "
+                                         "mpc.timing.time_limit (0: none)", unit="s",
+                                         ge=0.0, le=10.0)
     # four robot states (1 kHz) behind: half the command period of the 125 Hz WBC
     loop_lag_limit: float = param(0.004, "controller: a loop step that ends more than this "
                                   "behind real time counts as a loop overrun (on the status "

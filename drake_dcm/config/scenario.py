@@ -186,6 +186,10 @@ class Timing:
                           "the QP's", unit="s^-2", ge=0.0)
     trigger: float = param(0.01, "candidates are tried while the DCM is this far from its "
                            "reference, or the timing is off the plan's", unit="m", ge=0.0)
+    time_limit: float = param(0.0, "wall-clock budget of a tick's search: no candidate is "
+                              "started once this long has passed since its first solve began "
+                              "(0: none; the current timeline is always solved)", unit="s",
+                              ge=0.0, le=10.0)
 
 
 @dc.dataclass

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import dataclasses as dc
 import math
+import time
 
 import numpy as np
 
@@ -260,8 +261,10 @@ class MpcTick:
     def _choose_timing(self, state: MpcState, bundle, t: float, psi0, tp):
         """(tick data, solution, swing state, reach box, timeline, whether candidates were
         solved) of the tick with step timing (:mod:`drake_dcm.mpc.timing`): the QP on
-        the current timeline, and while the search is on, on each candidate; the least
-        cost wins (the first that solved, where none did)."""
+        the current timeline, and while the search is on, on each candidate (with
+        ``mpc.timing.time_limit``, each one started within it of the first solve's
+        start); the least cost wins (the first that solved, where none did)."""
+        t_start = time.perf_counter()
         plan, _, reach = bundle
         footholds = state.footholds
         # the swing foot moved along the path of the timeline it was commanded on
@@ -279,7 +282,11 @@ class MpcTick:
         best, best_cost, best_tau = first, math.inf, taus[0]
         if first[1].ok:
             best_cost = first[1].objective + timing_cost(nominal, taus[0], self.bounds.weight)
+        limit = self.bounds.time_limit
         for tau in taus[1:]:
+            # (the candidates come nearest first: the phase under way, then the next ones)
+            if limit > 0.0 and time.perf_counter() - t_start >= limit:
+                break
             r = self._solve_on(self.timed.get(tau), state, t, psi0, swing, None)
             if not r[1].ok:
                 continue

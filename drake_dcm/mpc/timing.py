@@ -47,13 +47,14 @@ class TimingSearch(TimingBounds):
     phases_ahead: int
     weight: float
     trigger: float
+    time_limit: float = 0.0
 
     @classmethod
     def from_scenario(cls, s) -> "TimingSearch":
         t = s.mpc.timing
         return cls(*dc.astuple(TimingBounds.from_scenario(s)),
                    tuple(float(v) for v in t.shifts), int(t.phases_ahead), float(t.weight),
-                   float(t.trigger))
+                   float(t.trigger), float(t.time_limit))
 
 
 def _on_grid(t: float, period: float) -> float:
