@@ -2,9 +2,9 @@
 
 :class:`~drake_dcm.systems.whole_body_controller.WholeBodyController` computes the
 plant's quantities at the state (mass matrix, bias forces, the feet's, pelvis' and
-torso's Jacobians and bias accelerations) in Drake; these two kernels turn them and the
-task inputs into the QP's values in place (the module docstring of the controller has
-the QP):
+torso's Jacobians and bias accelerations) in Drake; these kernels turn them and the task
+inputs into the QP's values in place (the module docstring of the controller has the QP;
+its Hdot rows are the whole-body side of the paper's eq. 7, the CMP the MPC plans):
 
 * :func:`fill` -- the task rows ``A_task y ~ b_task`` with their weights, the dynamics
   rows ``A_dyn = [M, -Jc^T]`` (``A_dyn y + h = B tau``), the constraint rows ``A`` with
@@ -16,7 +16,8 @@ the QP):
 
 As numpy the same steps are some eighty calls per tick on small arrays, whose overhead,
 not their arithmetic, is the cost. The kernels are compiled at first use and cached
-beside this file (``cache=True``), so a later process loads them in milliseconds.
+beside this file (``cache=True``), so a later process loads them in a fraction of a
+second.
 
 Layouts are integer arrays indexed by the constants below (numba folds a module's
 globals into the compiled code as constants).
