@@ -3,6 +3,7 @@ trees, rounds) and running a benchmark child in a fresh process against one tree
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import subprocess
 import sys
@@ -44,7 +45,6 @@ def take_turns(a: argparse.Namespace, record: str, child: str, tmp: str, show,
     (arguments: tree, scenario, that path, ``*child_args(name)``). A child's last line of
     output is its figures as JSON; ``show(round, name, figures)`` prints them. Returns
     {"old": [figures per round], "new": [...]}."""
-    import json
     trees = {"old": a.old, "new": a.new}
     data = os.path.join(tmp, "recorded.npz")
     run(record, trees["new"], a.scenario, data)

@@ -260,7 +260,6 @@ class WholeBodyController(LeafSystem):
             self._v_act[k] = act.joint().velocity_start()
             lim = act.effort_limit()
             self._effort[k] = lim if np.isfinite(lim) else _NO_EFFORT_LIMIT
-        self._neg_effort = -self._effort
         # scratch: the force elements' (gravity's) and the joints' damping forces
         self._forces = MultibodyForces(plant)
         self._zero_nv = np.zeros(self.nv)
@@ -591,7 +590,6 @@ class WholeBodyController(LeafSystem):
         for n in sizes:
             rows.append(slice(k, k + n))
             k += n
-        self._rows = rows
         r_lin, r_h, r_sw, r_pel, r_tor, r_pos = rows
         # the task rows and the dynamics rows [M, -Jc^T] in one array: with the rows
         # scaled by the square roots of their weights, G, the cost is G^T G
